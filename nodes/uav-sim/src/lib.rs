@@ -1,0 +1,1 @@
+//! The simulated flight-test UAV.
