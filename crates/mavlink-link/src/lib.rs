@@ -1,1 +1,22 @@
-//! MAVLink framing, signing, link health, transports, tlog files and the MAVROS-compatible conversion to ROS messages: no DDS.
+//! MAVLink framing, signing, link health, transports, tlog files and the MAVROS-compatible
+//! conversion to ROS messages: no DDS.
+//!
+//! Layers, bottom up:
+//! - [`frame`]: [`RawFrame`] (one frame, byte-exact) and the encoder of outgoing frames;
+//! - [`parser`]: [`FrameParser`], streaming framing that counts every kind of bad input;
+//! - [`signing`]: MAVLink 2 signing and verification;
+//! - [`stats`]: per-(sysid, compid) link statistics;
+//! - [`tlog`]: `.tlog` reader and writer.
+
+pub mod crc;
+pub mod dialect;
+pub mod frame;
+pub mod parser;
+pub mod signing;
+
+pub use dialect::MavMessage;
+pub use frame::{FrameCheck, FrameEncoder, RawFrame, Version};
+pub use parser::{FrameError, FrameErrorKind, FrameParser, ParseEvent, ParserStats};
+pub use signing::{Signer, SigningKey, Verifier};
+/// The rust-mavlink dialect module, for building outgoing messages.
+pub use mavlink::dialects::ardupilotmega;
