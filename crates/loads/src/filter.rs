@@ -222,11 +222,11 @@ impl Filter {
                 area,
                 pushes_since_resum,
             } => {
-                if let Some(&(tl, _)) = points.back() {
-                    if t_s - tl > max_gap {
-                        points.clear();
-                        *area = 0.0;
-                    }
+                if let Some(&(tl, _)) = points.back()
+                    && t_s - tl > max_gap
+                {
+                    points.clear();
+                    *area = 0.0;
                 }
                 if let Some(&prev) = points.back() {
                     *area += trapezoid(prev, (t_s, x));

@@ -350,11 +350,11 @@ impl Limits {
                 // serde_yaml prefixes the path of the enclosing mapping; the field says it.
                 let parent = field.rsplit_once('.').map_or("", |(p, _)| p);
                 for prefix in [field.as_str(), parent] {
-                    if !prefix.is_empty() {
-                        if let Some(rest) = message.strip_prefix(&format!("{prefix}: ")) {
-                            message = rest.to_string();
-                            break;
-                        }
+                    if !prefix.is_empty()
+                        && let Some(rest) = message.strip_prefix(&format!("{prefix}: "))
+                    {
+                        message = rest.to_string();
+                        break;
                     }
                 }
                 Error::LimitsParse {

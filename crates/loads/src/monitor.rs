@@ -463,21 +463,21 @@ impl LoadMonitor {
                 format!("load factor {} is not a finite number", s.n_z_raw),
             ));
         }
-        if let Some(v) = s.airspeed_mps {
-            if !v.is_finite() {
-                return Err(bad(
-                    "airspeed_mps",
-                    format!("airspeed {v} is not a finite number"),
-                ));
-            }
+        if let Some(v) = s.airspeed_mps
+            && !v.is_finite()
+        {
+            return Err(bad(
+                "airspeed_mps",
+                format!("airspeed {v} is not a finite number"),
+            ));
         }
-        if let Some(prev) = self.last_t_s {
-            if s.t_s < prev {
-                return Err(bad(
-                    "t_s",
-                    format!("time goes backwards: previous sample at {prev} s"),
-                ));
-            }
+        if let Some(prev) = self.last_t_s
+            && s.t_s < prev
+        {
+            return Err(bad(
+                "t_s",
+                format!("time goes backwards: previous sample at {prev} s"),
+            ));
         }
         self.last_t_s = Some(s.t_s);
 

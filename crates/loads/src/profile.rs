@@ -23,13 +23,13 @@ pub fn check_limits_reached_not_exceeded(
         )),
         None => why.push("no samples".into()),
     }
-    if let Some(n) = s.n_min {
-        if n > t.limit_negative_g + tolerance_g {
-            why.push(format!(
+    if let Some(n) = s.n_min
+        && n > t.limit_negative_g + tolerance_g
+    {
+        why.push(format!(
                 "n_min {n:+.4} g does not reach the negative limit {:+.3} g (tolerance {tolerance_g} g)",
                 t.limit_negative_g
             ));
-        }
     }
     for k in [
         EventKind::LimitExceeded,

@@ -140,10 +140,10 @@ impl Decimator {
                 if last_t.is_some_and(|t| p.t_s - t > gap_s) || runs.is_empty() {
                     runs.push(Vec::new());
                 }
-                if let Some(run) = runs.last_mut() {
-                    if run.last() != Some(&(p.t_s, p.n_z)) {
-                        run.push((p.t_s, p.n_z));
-                    }
+                if let Some(run) = runs.last_mut()
+                    && run.last() != Some(&(p.t_s, p.n_z))
+                {
+                    run.push((p.t_s, p.n_z));
                 }
                 last_t = Some(p.t_s);
             }
@@ -204,7 +204,7 @@ pub struct ReportSummary {
     pub limits: Limits,
     /// Thresholds derived from the limits.
     pub thresholds: Thresholds,
-    /// Closed episodes, in closing order (at most `report.max_events`).
+    /// Closed episodes, in opening order (at most `report.max_events`, the first to close).
     pub events: Vec<Event>,
     /// Episodes by kind name (all, including any left out of `events`).
     pub events_by_kind: BTreeMap<String, u64>,
@@ -484,7 +484,12 @@ impl LoadReport {
                 skin_deflection_allowable_m: l.skin_deflection_allowable_m(),
                 carries_load_threshold_g: l.monitor.carries_load_threshold_g,
             },
-            events: self.events.clone(),
+            events: {
+                // In opening order (ids are given when episodes open).
+                let mut ev = self.events.clone();
+                ev.sort_by_key(|e| e.id);
+                ev
+            },
             events_by_kind: kinds
                 .iter()
                 .map(|k| (k.name().to_string(), self.events_by_kind[*k as usize - 1]))

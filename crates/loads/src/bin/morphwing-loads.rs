@@ -66,6 +66,17 @@ enum Cmd {
         #[arg(long)]
         skip_bad_lines: bool,
     },
+    /// Evaluate a sample CSV and print one CSV row per sample (the LoadFactor fields); the
+    /// events go to --events as JSON lines (opening and closing messages).
+    Evaluate {
+        /// Sample CSV (as for `report`).
+        csv: PathBuf,
+        #[command(flatten)]
+        limits: LimitArgs,
+        /// Write the event messages here, one JSON object per line.
+        #[arg(long)]
+        events: Option<PathBuf>,
+    },
     /// Check a profile: both limit load factors reached, none exceeded, and/or expected
     /// exceedances found. Exit status 1 if a check fails.
     Check {
@@ -119,7 +130,7 @@ fn run_csv(path: &Path, limits: Limits, skip_bad: bool) -> anyhow::Result<(LoadR
     let mut failure: Option<anyhow::Error> = None;
     while let Some(row) = rows.next() {
         n += 1;
-        if n % 4096 == 0 {
+        if n.is_multiple_of(4096) {
             pb.set_position(rows.bytes_read());
         }
         let res: Result<(), String> = match row {
@@ -173,6 +184,65 @@ impl std::fmt::Debug for PartialReport {
     }
 }
 
+fn evaluate(path: &Path, limits: Limits, events: Option<&Path>) -> anyhow::Result<()> {
+    use std::io::Write as _;
+    let stdout = std::io::stdout();
+    let mut out = std::io::BufWriter::new(stdout.lock());
+    let mut ev_out = match events {
+        Some(p) => Some(std::io::BufWriter::new(
+            std::fs::File::create(p).with_context(|| format!("cannot create {}", p.display()))?,
+        )),
+        None => None,
+    };
+    writeln!(
+        out,
+        "t_s,n_z,n_z_raw,status,skeleton_stress_pa,skin_deflection_m,margin_of_safety_load,\
+         margin_of_safety_skeleton,margin_of_safety_skin,margin_of_safety,wing_locked,airspeed_mps"
+    )?;
+    let mut a = LoadAnalysis::new(limits);
+    let mut write_events = |evs: &[morphwing_loads::Event]| -> anyhow::Result<()> {
+        if let Some(w) = ev_out.as_mut() {
+            for e in evs {
+                writeln!(w, "{}", serde_json::to_string(e)?)?;
+            }
+        }
+        Ok(())
+    };
+    for row in csv::open(path)? {
+        let r = row?;
+        if let Some(w) = r.wing {
+            a.set_wing_state(r.sample.t_s, w);
+        }
+        let e = a
+            .push(r.sample)
+            .with_context(|| format!("{}:{}", path.display(), r.line))?;
+        let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+        writeln!(
+            out,
+            "{},{},{},{},{},{},{},{},{},{},{},{}",
+            e.t_s,
+            e.n_z,
+            e.n_z_raw,
+            e.status.name(),
+            e.skeleton_stress,
+            e.skin_deflection,
+            e.margin_of_safety_load,
+            e.margin_of_safety_skeleton,
+            e.margin_of_safety_skin,
+            e.margin_of_safety,
+            e.wing_locked
+                .map_or(String::new(), |b| u8::from(b).to_string()),
+            opt(e.airspeed_mps)
+        )?;
+        write_events(&e.events)?;
+    }
+    let t_end = a.monitor().last_time_s().unwrap_or(0.0);
+    let fin = a.finish(t_end);
+    write_events(&fin)?;
+    out.flush()?;
+    Ok(())
+}
+
 fn emit(report: &LoadReport, out: Option<&Path>, json: bool) -> anyhow::Result<()> {
     if let Some(dir) = out {
         for p in report.write_files(dir)? {
@@ -194,6 +264,7 @@ fn main() -> ExitCode {
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
         )
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
     match run() {
         Ok(code) => code,
@@ -231,6 +302,14 @@ fn run() -> anyhow::Result<ExitCode> {
                 }
             }
         }
+        Cmd::Evaluate {
+            csv,
+            limits,
+            events,
+        } => {
+            evaluate(&csv, limits.load()?, events.as_deref())?;
+            Ok(ExitCode::SUCCESS)
+        }
         Cmd::Check {
             csv,
             limits,
@@ -242,10 +321,10 @@ fn run() -> anyhow::Result<ExitCode> {
             let (report, _) = run_csv(&csv, l, false)?;
             let s = report.summary();
             let mut failures = Vec::new();
-            if reach_limits {
-                if let Err(why) = profile::check_limits_reached_not_exceeded(&s, tolerance) {
-                    failures.extend(why);
-                }
+            if reach_limits
+                && let Err(why) = profile::check_limits_reached_not_exceeded(&s, tolerance)
+            {
+                failures.extend(why);
             }
             for x in &expect {
                 let Some((kind, peak)) = x.split_once(':') else {
