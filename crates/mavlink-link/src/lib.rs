@@ -13,6 +13,7 @@ pub mod dialect;
 pub mod frame;
 pub mod parser;
 pub mod signing;
+pub mod stats;
 pub mod tlog;
 
 pub use dialect::MavMessage;
