@@ -26,7 +26,9 @@ pub fn n_z_from_frd(a_z_mps2: f64) -> f64 {
 
 /// Load factor [g] from the z specific force in body FRD in milli-g
 /// (MAVLink `SCALED_IMU*.zacc` [mG], and ArduPilot's `RAW_IMU.zacc`, which ArduPilot fills in
-/// milli-g too). `zacc = -1000` in level flight gives `n_z = 1`.
+/// milli-g too: `accel.z * 1000 / GRAVITY_MSS` in `GCS_MAVLINK::send_raw_imu`, with
+/// GRAVITY_MSS = 9.80665). `zacc = -1000` in level flight gives `n_z = 1`. Other autopilots may
+/// fill `RAW_IMU` with raw sensor counts: use their `SCALED_IMU` or `HIGHRES_IMU` instead.
 #[must_use]
 pub fn n_z_from_milli_g_frd(zacc_mg: f64) -> f64 {
     -zacc_mg / 1000.0

@@ -107,11 +107,12 @@ impl FromStr for FilterSpec {
 
 impl fmt::Display for FilterSpec {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            FilterSpec::None => write!(f, "none"),
-            FilterSpec::LowPass { cutoff_hz } => write!(f, "lowpass:{cutoff_hz}"),
-            FilterSpec::MovingAverage { window_s } => write!(f, "moving-average:{window_s}"),
-        }
+        let s = match self {
+            FilterSpec::None => "none".to_string(),
+            FilterSpec::LowPass { cutoff_hz } => format!("lowpass:{cutoff_hz}"),
+            FilterSpec::MovingAverage { window_s } => format!("moving-average:{window_s}"),
+        };
+        f.pad(&s)
     }
 }
 
