@@ -8,13 +8,19 @@
 //! - [`stats`]: per-(sysid, compid) link statistics;
 //! - [`tlog`]: `.tlog` reader and writer.
 
+pub mod convert;
 pub mod crc;
 pub mod dialect;
 pub mod frame;
+pub mod frames;
+pub mod geoid;
+pub mod modes;
+pub mod outgoing;
 pub mod parser;
 pub mod signing;
 pub mod stats;
 pub mod tlog;
+pub mod wing;
 
 pub use dialect::MavMessage;
 pub use frame::{FrameCheck, FrameEncoder, RawFrame, Version};
