@@ -17,7 +17,6 @@
 //!
 //! Errors name the file, the line and column and the field (`steps[7].pull_up.n_z`).
 
-use serde::de::Error as _;
 use serde::{Deserialize, Deserializer, Serialize};
 use std::path::Path;
 
@@ -697,8 +696,10 @@ pub struct RouteStep {
     /// Length of each straight, m. 60.
     #[serde(deserialize_with = "non_negative")]
     pub straight_m: f64,
-    /// Laps (each two straights and two turns). 1.
-    pub laps: u32,
+    /// Laps, each two straights and two 180 deg turns; a half lap ends after one turn, heading
+    /// back the way the route started (twice the laps must be a whole number). 1.
+    #[serde(deserialize_with = "positive")]
+    pub laps: f64,
     /// Turn direction.
     pub turn: TurnDirection,
 }
@@ -710,7 +711,7 @@ impl Default for RouteStep {
             airspeed_m_s: None,
             altitude_m: None,
             straight_m: 60.0,
-            laps: 1,
+            laps: 1.0,
             turn: TurnDirection::Left,
         }
     }
@@ -808,6 +809,12 @@ pub struct LandStep {
     /// Time from stopping to disarming, s. 2.
     #[serde(deserialize_with = "non_negative")]
     pub disarm_after_s: f64,
+    /// Zero-lift drag coefficient the landing configuration adds on the final, in the flare and
+    /// on the roll-out (flaperons drooped / crow, as glider-like UAVs land). 0.03: it brings the
+    /// idle glide of the deployed wing from about 4.5 deg to 7.5 deg, so that a 6 deg glide path
+    /// can be held (the clean wing is too efficient to descend steeper than its glide angle).
+    #[serde(deserialize_with = "non_negative")]
+    pub landing_drag_cd0: f64,
 }
 
 impl Default for LandStep {
@@ -823,56 +830,107 @@ impl Default for LandStep {
             flare_height_m: 3.0,
             flare_sink_rate_m_s: 0.25,
             disarm_after_s: 2.0,
+            landing_drag_cd0: 0.03,
         }
     }
 }
 
-fn finite<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-    let v = f64::deserialize(d)?;
-    if v.is_finite() {
+/// A number check run inside the YAML scalar's own deserialization, so that serde_yaml reports
+/// the error at the scalar's line and column with the field path.
+struct Checked {
+    check: fn(f64) -> Result<f64, String>,
+}
+
+impl<'de> serde::de::Visitor<'de> for Checked {
+    type Value = f64;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("a number")
+    }
+
+    fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<f64, E> {
+        (self.check)(v).map_err(E::custom)
+    }
+
+    fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<f64, E> {
+        self.visit_f64(v as f64)
+    }
+
+    fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<f64, E> {
+        self.visit_f64(v as f64)
+    }
+}
+
+struct CheckedOption {
+    check: fn(f64) -> Result<f64, String>,
+}
+
+impl<'de> serde::de::Visitor<'de> for CheckedOption {
+    type Value = Option<f64>;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("a number or nothing")
+    }
+
+    fn visit_none<E: serde::de::Error>(self) -> Result<Option<f64>, E> {
+        Ok(None)
+    }
+
+    fn visit_unit<E: serde::de::Error>(self) -> Result<Option<f64>, E> {
+        Ok(None)
+    }
+
+    fn visit_some<D: Deserializer<'de>>(self, d: D) -> Result<Option<f64>, D::Error> {
+        d.deserialize_f64(Checked { check: self.check }).map(Some)
+    }
+}
+
+fn check_positive(v: f64) -> Result<f64, String> {
+    if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(D::Error::custom(format!(
-            "must be a finite number, got {v}"
-        )))
+        Err(format!("must be > 0, got {v}"))
+    }
+}
+
+fn check_non_negative(v: f64) -> Result<f64, String> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("must be >= 0, got {v}"))
+    }
+}
+
+fn check_fraction(v: f64) -> Result<f64, String> {
+    if (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("must be between 0 and 1, got {v}"))
     }
 }
 
 fn positive<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-    let v = finite(d)?;
-    if v > 0.0 {
-        Ok(v)
-    } else {
-        Err(D::Error::custom(format!("must be > 0, got {v}")))
-    }
+    d.deserialize_f64(Checked {
+        check: check_positive,
+    })
 }
 
 fn non_negative<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-    let v = finite(d)?;
-    if v >= 0.0 {
-        Ok(v)
-    } else {
-        Err(D::Error::custom(format!("must be >= 0, got {v}")))
-    }
+    d.deserialize_f64(Checked {
+        check: check_non_negative,
+    })
 }
 
 fn fraction<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-    let v = finite(d)?;
-    if (0.0..=1.0).contains(&v) {
-        Ok(v)
-    } else {
-        Err(D::Error::custom(format!(
-            "must be between 0 and 1, got {v}"
-        )))
-    }
+    d.deserialize_f64(Checked {
+        check: check_fraction,
+    })
 }
 
 fn opt_positive<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
-    match Option::<f64>::deserialize(d)? {
-        None => Ok(None),
-        Some(v) if v.is_finite() && v > 0.0 => Ok(Some(v)),
-        Some(v) => Err(D::Error::custom(format!("must be > 0, got {v}"))),
-    }
+    d.deserialize_option(CheckedOption {
+        check: check_positive,
+    })
 }
 
 impl Profile {
@@ -1169,8 +1227,14 @@ impl Profile {
                             format!("must be in 5..60 deg, got {}", s.bank_deg),
                         ));
                     }
-                    if s.laps == 0 {
-                        return Err(err("laps", "must be >= 1".into()));
+                    if (2.0 * s.laps).fract() != 0.0 {
+                        return Err(err(
+                            "laps",
+                            format!(
+                                "must be a whole number of half laps (0.5, 1, 1.5, ...), got {}",
+                                s.laps
+                            ),
+                        ));
                     }
                     if let Some(h) = s.altitude_m
                         && h < 5.0

@@ -27,7 +27,7 @@ pub fn fly_profile(profile: &Profile, seed: u64, every_ticks: usize) -> FlightRe
     let mut k = 0usize;
     while !sim.finished() {
         let s = sim.step();
-        if k % every == 0 {
+        if k.is_multiple_of(every) {
             samples.push(s);
         }
         k += 1;

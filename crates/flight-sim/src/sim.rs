@@ -316,6 +316,8 @@ struct Controls {
     attitude: AttitudeMode,
     throttle: f64,
     brake: bool,
+    /// Zero-lift drag coefficient added by the landing configuration (flaperons / crow).
+    extra_cd0: f64,
 }
 
 /// Per-step state of the guidance.
@@ -465,6 +467,7 @@ pub struct Simulator {
     gusts_started: Vec<bool>,
     last_n_z: f64,
     ground_azimuth: f64,
+    extra_cd0: f64,
     noise: Gaussian,
     events: Vec<Event>,
 }
@@ -575,6 +578,7 @@ impl Simulator {
             gusts_started,
             last_n_z: 1.0,
             ground_azimuth: azimuth,
+            extra_cd0: 0.0,
             noise: Gaussian::new(seed, 0),
             events: Vec::new(),
             profile,
@@ -816,7 +820,8 @@ impl Simulator {
         } else {
             (0.0, 0.0)
         };
-        let coeffs = self.aero.coefficients(alpha, f);
+        let mut coeffs = self.aero.coefficients(alpha, f);
+        coeffs.cd += c.extra_cd0;
         let area = self.aero.geometry().area(f);
         let lift = qbar * area * coeffs.cl;
         let drag = qbar * area * coeffs.cd;

@@ -72,6 +72,7 @@ impl Simulator {
     pub(super) fn begin_step(&mut self, idx: usize) {
         let t = self.time();
         self.step_idx = idx;
+        self.extra_cd0 = 0.0;
         self.limited_reported = false;
         let m = self.meas(t);
         let Some(step) = self.profile.steps.get(idx).cloned() else {
@@ -225,6 +226,7 @@ impl Simulator {
             },
             throttle: 0.0,
             brake: true,
+            extra_cd0: 0.0,
         }
     }
 
@@ -270,7 +272,7 @@ impl Simulator {
     fn n_of_alpha(&self, m: &Meas, alpha: f64) -> f64 {
         let q_s = 0.5 * m.rho * m.speed * m.speed * self.aero.geometry().area(m.f);
         let c = self.aero.coefficients(alpha, m.f);
-        q_s * (c.cl * alpha.cos() + c.cd * alpha.sin()) / (self.aero.mass() * G0)
+        q_s * (c.cl * alpha.cos() + (c.cd + self.extra_cd0) * alpha.sin()) / (self.aero.mass() * G0)
     }
 
     /// The angle of attack that gives body-normal load factor `n` (Newton iteration on the lift
@@ -338,12 +340,17 @@ impl Simulator {
             },
             throttle: throttle.clamp(0.0, 1.0),
             brake: false,
+            extra_cd0: self.extra_cd0,
         }
     }
 
     /// Load factor that makes the flight-path angle converge to `gamma_cmd` at bank `mu`.
     fn fpa_n(&self, m: &Meas, gamma_cmd: f64) -> f64 {
-        let k = self.profile.autopilot.flight_path_gain_1_s;
+        self.fpa_n_gain(m, gamma_cmd, self.profile.autopilot.flight_path_gain_1_s)
+    }
+
+    /// As [`Simulator::fpa_n`] with loop gain `k` 1/s.
+    fn fpa_n_gain(&self, m: &Meas, gamma_cmd: f64, k: f64) -> f64 {
         let cos_mu = self.mu_cmd.cos().max(0.3);
         (m.gamma.cos() + m.speed * k * (gamma_cmd - m.gamma) / G0) / cos_mu
     }
@@ -375,7 +382,7 @@ impl Simulator {
         let cfg = self.aero.config();
         let cl = (self.n_cmd * w / q_s).clamp(cfg.cl_min, cfg.cl_max);
         let alpha = self.aero.alpha_for_cl(cl, m.f);
-        let drag = q_s * self.aero.coefficients(alpha, m.f).cd;
+        let drag = q_s * (self.aero.coefficients(alpha, m.f).cd + self.extra_cd0);
         let t_max = self.aero.max_thrust(v);
         let t_req = drag + w * hdot_cmd / v + mass * vdot_cmd;
         let hdot = if t_req > t_max {
@@ -501,6 +508,7 @@ impl Simulator {
                         attitude: AttitudeMode::Ground { azimuth, pitch },
                         throttle: 1.0,
                         brake: false,
+                        extra_cd0: 0.0,
                     })
                 }
             }
@@ -656,7 +664,7 @@ impl Simulator {
                             );
                             let n = self.fpa_n(m, 0.0).clamp(0.0, s.recover_n_max);
                             let mu = self.heading_mu(m, r.track);
-                            self.fly(t, m, n, ap.load_factor_rate_g_s, mu, throttle)
+                            self.fly(t, m, n, s.onset_rate_g_s, mu, throttle)
                         }
                         Some((h, t_cap)) => {
                             if t - t_cap >= 1.5 {
@@ -698,7 +706,7 @@ impl Simulator {
                 r.leg_start = m.pos;
                 r.leg_azimuth = wrap_pi(r.leg_azimuth + sign * std::f64::consts::PI);
                 self.set_phase(t, Phase::RouteStraight);
-                if r.leg >= 2 * s.laps {
+                if f64::from(r.leg) >= 2.0 * s.laps {
                     self.step_state = StepState::Route(r);
                     return Outcome::Done;
                 }
@@ -845,6 +853,7 @@ impl Simulator {
                     break;
                 }
                 Phase::Final => {
+                    self.extra_cd0 = s.landing_drag_cd0;
                     if m.h <= s.flare_height_m {
                         l.sub = Phase::Flare;
                         l.flare_sink0 = Some((-m.v.z).max(s.flare_sink_rate_m_s));
@@ -897,7 +906,9 @@ impl Simulator {
                     let frac = (m.h / s.flare_height_m).clamp(0.0, 1.0);
                     let hdot = -(s.flare_sink_rate_m_s + frac * (sink0 - s.flare_sink_rate_m_s));
                     let gamma = (hdot / m.speed.max(1.0)).clamp(-0.5, 0.5).asin();
-                    let n = self.nav_clamp(self.fpa_n(m, gamma));
+                    // The flare is faster than the path loop's usual bandwidth: 3x the gain.
+                    let k = 3.0 * ap.flight_path_gain_1_s;
+                    let n = self.nav_clamp(self.fpa_n_gain(m, gamma, k));
                     let mu = self.heading_mu(m, l.dir.y.atan2(l.dir.x));
                     let c = self.fly(t, m, n, ap.load_factor_rate_g_s, mu, 0.0);
                     out = Some(Outcome::Fly(c));
@@ -926,6 +937,7 @@ impl Simulator {
                         },
                         throttle: 0.0,
                         brake,
+                        extra_cd0: s.landing_drag_cd0,
                     }));
                     break;
                 }
