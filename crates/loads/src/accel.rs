@@ -7,25 +7,25 @@
 //! `n_z = a_z,FLU / g0 = -a_z,FRD / g0` (../shared/reference/mavlink.md, "Load factor from a
 //! body-frame accelerometer"; structural-loads.md, "Definitions").
 
-/// Standard gravity g0 [m/s^2] (CGPM 1901; ISO 80000-3), the unit "g" of every load factor here.
+/// Standard gravity g0 \[m/s^2\] (CGPM 1901; ISO 80000-3), the unit "g" of every load factor here.
 pub const G0: f64 = 9.80665;
 
-/// Load factor [g] from the z specific force in body FLU [m/s^2]
+/// Load factor \[g\] from the z specific force in body FLU \[m/s^2\]
 /// (`sensor_msgs/Imu.linear_acceleration.z` in `base_link`, as MAVROS publishes it).
 #[must_use]
 pub fn n_z_from_flu(a_z_mps2: f64) -> f64 {
     a_z_mps2 / G0
 }
 
-/// Load factor [g] from the z specific force in body FRD [m/s^2]
+/// Load factor \[g\] from the z specific force in body FRD \[m/s^2\]
 /// (MAVLink `HIGHRES_IMU.zacc`, which is m/s^2 in FRD).
 #[must_use]
 pub fn n_z_from_frd(a_z_mps2: f64) -> f64 {
     -a_z_mps2 / G0
 }
 
-/// Load factor [g] from the z specific force in body FRD in milli-g
-/// (MAVLink `SCALED_IMU*.zacc` [mG], and ArduPilot's `RAW_IMU.zacc`, which ArduPilot fills in
+/// Load factor \[g\] from the z specific force in body FRD in milli-g
+/// (MAVLink `SCALED_IMU*.zacc` \[mG\], and ArduPilot's `RAW_IMU.zacc`, which ArduPilot fills in
 /// milli-g too: `accel.z * 1000 / GRAVITY_MSS` in `GCS_MAVLINK::send_raw_imu`, with
 /// GRAVITY_MSS = 9.80665). `zacc = -1000` in level flight gives `n_z = 1`. Other autopilots may
 /// fill `RAW_IMU` with raw sensor counts: use their `SCALED_IMU` or `HIGHRES_IMU` instead.

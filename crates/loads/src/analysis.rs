@@ -51,7 +51,7 @@ impl LoadAnalysis {
         self.monitor.set_airspeed(t_s, airspeed_mps);
     }
 
-    /// Closes the open episodes at `t_end_s` [s] (see [`LoadMonitor::finish`]), adds them to the
+    /// Closes the open episodes at `t_end_s` \[s\] (see [`LoadMonitor::finish`]), adds them to the
     /// report and returns them (to publish).
     pub fn finish(&mut self, t_end_s: f64) -> Vec<Event> {
         let ev = self.monitor.finish(t_end_s);

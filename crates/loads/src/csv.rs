@@ -6,9 +6,9 @@
 //!
 //! | column | meaning |
 //! |---|---|
-//! | `t_s` (or `t`, `time_s`) | time [s], required |
-//! | exactly one of `n_z` [g], `a_z_flu_mps2` [m/s^2, body FLU], `a_z_frd_mps2` [m/s^2, body FRD, HIGHRES_IMU], `zacc_mg` [milli-g, body FRD, SCALED_IMU/RAW_IMU] | the load |
-//! | `airspeed_mps` (or `airspeed`) | equivalent airspeed [m/s], optional; empty = unknown |
+//! | `t_s` (or `t`, `time_s`) | time \[s\], required |
+//! | exactly one of `n_z` \[g\], `a_z_flu_mps2` \[m/s^2, body FLU\], `a_z_frd_mps2` \[m/s^2, body FRD, HIGHRES_IMU\], `zacc_mg` \[milli-g, body FRD, SCALED_IMU/RAW_IMU\] | the load |
+//! | `airspeed_mps` (or `airspeed`) | equivalent airspeed \[m/s\], optional; empty = unknown |
 //! | `wing_released`, `wing_all_locked` | wing state (0/1/true/false), optional, both or neither; empty = unchanged |
 //!
 //! Values may be quoted. A bad line gives an [`Error::Csv`] naming file, line, byte offset and
@@ -25,13 +25,13 @@ use crate::monitor::{LoadSample, WingState};
 /// How the load column is expressed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LoadColumn {
-    /// Load factor [g].
+    /// Load factor \[g\].
     NZ,
-    /// Specific force z in body FLU [m/s^2].
+    /// Specific force z in body FLU \[m/s^2\].
     AzFlu,
-    /// Specific force z in body FRD [m/s^2].
+    /// Specific force z in body FRD \[m/s^2\].
     AzFrd,
-    /// Specific force z in body FRD [milli-g].
+    /// Specific force z in body FRD \[milli-g\].
     ZaccMilliG,
 }
 

@@ -75,7 +75,7 @@ pub enum Error {
     Sample {
         /// 0-based index of the sample among those pushed (accepted or not).
         index: u64,
-        /// Time stamp of the rejected sample [s].
+        /// Time stamp of the rejected sample \[s\].
         t_s: f64,
         /// The offending field (`t_s`, `n_z_raw`, `airspeed_mps`).
         field: &'static str,

@@ -5,7 +5,7 @@
 //! | spelling | filter |
 //! |---|---|
 //! | `none` (or `raw`) | no filter: the comparison uses the raw load factor |
-//! | `lowpass:<f_c>` (or `lp:<f_c>`, optional `hz` suffix) | first-order low-pass, cutoff `f_c` [Hz], time constant `tau = 1 / (2 pi f_c)` |
+//! | `lowpass:<f_c>` (or `lp:<f_c>`, optional `hz` suffix) | first-order low-pass, cutoff `f_c` \[Hz\], time constant `tau = 1 / (2 pi f_c)` |
 //! | `moving-average:<w>` (or `movavg:<w>`, `mean:<w>`, optional `s` suffix) | time-weighted mean over the last `w` seconds |
 //!
 //! Both filters work on the samples' own time stamps, so uneven spacing is handled exactly:
@@ -33,14 +33,14 @@ pub enum FilterSpec {
     /// No filter: `n_z = n_z_raw`.
     #[default]
     None,
-    /// First-order low-pass with cutoff frequency `cutoff_hz` [Hz].
+    /// First-order low-pass with cutoff frequency `cutoff_hz` \[Hz\].
     LowPass {
-        /// -3 dB cutoff frequency [Hz]; time constant `1 / (2 pi cutoff_hz)` [s].
+        /// -3 dB cutoff frequency \[Hz\]; time constant `1 / (2 pi cutoff_hz)` \[s\].
         cutoff_hz: f64,
     },
-    /// Time-weighted mean over the trailing window `window_s` [s].
+    /// Time-weighted mean over the trailing window `window_s` \[s\].
     MovingAverage {
-        /// Window length [s].
+        /// Window length \[s\].
         window_s: f64,
     },
 }
@@ -161,7 +161,7 @@ fn trapezoid(a: (f64, f64), b: (f64, f64)) -> f64 {
 }
 
 impl Filter {
-    /// A new filter. `max_gap_s` [s]: a longer gap between samples restarts the filter.
+    /// A new filter. `max_gap_s` \[s\]: a longer gap between samples restarts the filter.
     #[must_use]
     pub fn new(spec: FilterSpec, max_gap_s: f64) -> Self {
         let state = match spec {
@@ -195,7 +195,7 @@ impl Filter {
         *self = Filter::new(self.spec, self.max_gap_s);
     }
 
-    /// Filter one sample `x` taken at `t_s` [s]; returns the filtered value (same unit as `x`).
+    /// Filter one sample `x` taken at `t_s` \[s\]; returns the filtered value (same unit as `x`).
     /// `t_s` must not decrease (the monitor checks it); equal times are allowed.
     pub fn apply(&mut self, t_s: f64, x: f64) -> f64 {
         let max_gap = self.max_gap_s;

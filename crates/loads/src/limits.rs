@@ -21,13 +21,13 @@ use crate::filter::FilterSpec;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LoadFactorLimits {
-    /// Positive limit load factor [g] (paper sect. 5: +2.5).
+    /// Positive limit load factor \[g\] (paper sect. 5: +2.5).
     pub limit_positive_g: f64,
-    /// Negative limit load factor [g], negative (paper sect. 5: -1.0).
+    /// Negative limit load factor \[g\], negative (paper sect. 5: -1.0).
     pub limit_negative_g: f64,
-    /// Factor of safety, ultimate = limit x this [1] (14 CFR 23.303: 1.5).
+    /// Factor of safety, ultimate = limit x this \[1\] (14 CFR 23.303: 1.5).
     pub factor_of_safety: f64,
-    /// WARNING beyond this fraction of the limit on the side of `n_z` [1] (default 0.9).
+    /// WARNING beyond this fraction of the limit on the side of `n_z` \[1\] (default 0.9).
     pub warning_fraction: f64,
 }
 
@@ -42,15 +42,15 @@ impl Default for LoadFactorLimits {
     }
 }
 
-/// Material allowables [Pa].
+/// Material allowables \[Pa\].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Materials {
-    /// Skeleton (PLA) yield strength [Pa] (paper sect. 4.1/4.3: 60 MPa): the skeleton allowable.
+    /// Skeleton (PLA) yield strength \[Pa\] (paper sect. 4.1/4.3: 60 MPa): the skeleton allowable.
     pub skeleton_yield_pa: f64,
-    /// Bearing and axle (stainless steel) yield strength [Pa] (paper sect. 4.3: 260 MPa).
+    /// Bearing and axle (stainless steel) yield strength \[Pa\] (paper sect. 4.3: 260 MPa).
     pub bearing_yield_pa: f64,
-    /// Skin (PET) yield strength [Pa] (paper sect. 4.3: 50 MPa).
+    /// Skin (PET) yield strength \[Pa\] (paper sect. 4.3: 50 MPa).
     pub skin_yield_pa: f64,
 }
 
@@ -68,15 +68,15 @@ impl Default for Materials {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FsiReference {
-    /// Peak skeleton stress in the FSI case [Pa] (paper sect. 4.3: 10.356 MPa).
+    /// Peak skeleton stress in the FSI case \[Pa\] (paper sect. 4.3: 10.356 MPa).
     pub skeleton_stress_pa: f64,
-    /// Peak skin out-of-plane deflection in the FSI case [m] (paper sect. 4.3: 1.47 mm).
+    /// Peak skin out-of-plane deflection in the FSI case \[m\] (paper sect. 4.3: 1.47 mm).
     pub skin_deflection_m: f64,
-    /// Load factor the FSI case is taken to correspond to [g] (assumption: level cruise, 1 g).
+    /// Load factor the FSI case is taken to correspond to \[g\] (assumption: level cruise, 1 g).
     pub reference_load_factor_g: f64,
-    /// Skin deflection criterion as a fraction of the chord [1] (paper sect. 4.3: 0.5 %).
+    /// Skin deflection criterion as a fraction of the chord \[1\] (paper sect. 4.3: 0.5 %).
     pub skin_criterion_fraction: f64,
-    /// Chord the criterion applies to [m] (default 0.40 m as the paper computes it, sect. 4.3;
+    /// Chord the criterion applies to \[m\] (default 0.40 m as the paper computes it, sect. 4.3;
     /// Table 1's chord is 0.20 m: see config/limits.yaml).
     pub skin_criterion_chord_m: f64,
 }
@@ -99,15 +99,15 @@ impl Default for FsiReference {
 pub struct MonitorSettings {
     /// Filter applied to `n_z` before the comparison (default `none`).
     pub filter: FilterSpec,
-    /// A longer gap between samples restarts the filter [s] (default 0.5).
+    /// A longer gap between samples restarts the filter \[s\] (default 0.5).
     pub filter_max_gap_s: f64,
-    /// `|n_z|` above which the wing carries load, for CRITICAL [g] (default 0.5).
+    /// `|n_z|` above which the wing carries load, for CRITICAL \[g\] (default 0.5).
     pub carries_load_threshold_g: f64,
-    /// Episode end hysteresis [g] (default 0: off).
+    /// Episode end hysteresis \[g\] (default 0: off).
     pub hysteresis_g: f64,
-    /// Minimum episode duration [s] (default 0: off).
+    /// Minimum episode duration \[s\] (default 0: off).
     pub min_duration_s: f64,
-    /// Oldest airspeed attached to a sample [s] (default 1.0).
+    /// Oldest airspeed attached to a sample \[s\] (default 1.0).
     pub airspeed_max_age_s: f64,
 }
 
@@ -143,33 +143,33 @@ impl Default for ReportSettings {
     }
 }
 
-/// The aircraft, for the V-n diagram. Speeds are equivalent airspeeds [m/s].
+/// The aircraft, for the V-n diagram. Speeds are equivalent airspeeds \[m/s\].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Aircraft {
-    /// Total mass [kg] (Table 1: 3.01).
+    /// Total mass \[kg\] (Table 1: 3.01).
     pub mass_kg: f64,
-    /// Wing area [m^2] (Table 1: 0.40).
+    /// Wing area \[m^2\] (Table 1: 0.40).
     pub wing_area_m2: f64,
-    /// Mean chord [m] (Table 1: 0.20).
+    /// Mean chord \[m\] (Table 1: 0.20).
     pub mean_chord_m: f64,
-    /// Wingspan [m] (Table 1: 2.00).
+    /// Wingspan \[m\] (Table 1: 2.00).
     pub span_m: f64,
-    /// Maximum lift coefficient [1] (ours: 1.2).
+    /// Maximum lift coefficient \[1\] (ours: 1.2).
     pub cl_max: f64,
-    /// Minimum (negative) lift coefficient [1] (ours: -0.8).
+    /// Minimum (negative) lift coefficient \[1\] (ours: -0.8).
     pub cl_min: f64,
-    /// Wing lift-curve slope [1/rad] (ours: 2 pi AR / (AR + 2) = 5.236).
+    /// Wing lift-curve slope \[1/rad\] (ours: 2 pi AR / (AR + 2) = 5.236).
     pub lift_curve_slope_per_rad: f64,
-    /// Air density the EAS are referred to [kg/m^3] (ISA sea level 1.225).
+    /// Air density the EAS are referred to \[kg/m^3\] (ISA sea level 1.225).
     pub air_density_kgpm3: f64,
-    /// Design cruise speed V_C [m/s EAS] (ours: 21.16, the FSI case speed, sect. 4.2).
+    /// Design cruise speed V_C \[m/s EAS\] (ours: 21.16, the FSI case speed, sect. 4.2).
     pub v_c_mps: f64,
-    /// Design dive speed V_D [m/s EAS] (ours: 1.4 V_C = 29.62).
+    /// Design dive speed V_D \[m/s EAS\] (ours: 1.4 V_C = 29.62).
     pub v_d_mps: f64,
-    /// Derived gust velocity at V_C [m/s EAS] (14 CFR 23.333: 15.24).
+    /// Derived gust velocity at V_C \[m/s EAS\] (14 CFR 23.333: 15.24).
     pub gust_vc_mps: f64,
-    /// Derived gust velocity at V_D [m/s EAS] (14 CFR 23.333: 7.62).
+    /// Derived gust velocity at V_D \[m/s EAS\] (14 CFR 23.333: 7.62).
     pub gust_vd_mps: f64,
 }
 
@@ -258,17 +258,17 @@ pub enum MarginKind {
 /// Structural response and margins of safety at one load factor.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Margins {
-    /// Estimated peak skeleton stress [Pa].
+    /// Estimated peak skeleton stress \[Pa\].
     pub skeleton_stress_pa: f64,
-    /// Estimated peak skin out-of-plane deflection [m].
+    /// Estimated peak skin out-of-plane deflection \[m\].
     pub skin_deflection_m: f64,
-    /// Limit on the side of n_z / n_z - 1 [1]; `+inf` at n_z = 0.
+    /// Limit on the side of n_z / n_z - 1 \[1\]; `+inf` at n_z = 0.
     pub load: f64,
-    /// Skeleton allowable / (stress x factor of safety) - 1 [1]; `+inf` at n_z = 0.
+    /// Skeleton allowable / (stress x factor of safety) - 1 \[1\]; `+inf` at n_z = 0.
     pub skeleton: f64,
-    /// Skin allowable / deflection - 1 [1]; `+inf` at n_z = 0.
+    /// Skin allowable / deflection - 1 \[1\]; `+inf` at n_z = 0.
     pub skin: f64,
-    /// The smallest of the three [1].
+    /// The smallest of the three \[1\].
     pub min: f64,
     /// Which one is the smallest (ties: load, then skeleton, then skin).
     pub governing: MarginKind,
@@ -543,57 +543,57 @@ impl Limits {
         Ok(())
     }
 
-    /// Positive ultimate load factor [g]: limit x factor of safety.
+    /// Positive ultimate load factor \[g\]: limit x factor of safety.
     #[must_use]
     pub fn ultimate_positive_g(&self) -> f64 {
         self.load_factor.limit_positive_g * self.load_factor.factor_of_safety
     }
 
-    /// Negative ultimate load factor [g] (negative).
+    /// Negative ultimate load factor \[g\] (negative).
     #[must_use]
     pub fn ultimate_negative_g(&self) -> f64 {
         self.load_factor.limit_negative_g * self.load_factor.factor_of_safety
     }
 
-    /// Positive warning threshold [g]: warning fraction x positive limit.
+    /// Positive warning threshold \[g\]: warning fraction x positive limit.
     #[must_use]
     pub fn warning_positive_g(&self) -> f64 {
         self.load_factor.limit_positive_g * self.load_factor.warning_fraction
     }
 
-    /// Negative warning threshold [g] (negative).
+    /// Negative warning threshold \[g\] (negative).
     #[must_use]
     pub fn warning_negative_g(&self) -> f64 {
         self.load_factor.limit_negative_g * self.load_factor.warning_fraction
     }
 
-    /// Skeleton allowable stress [Pa]: the PLA yield strength.
+    /// Skeleton allowable stress \[Pa\]: the PLA yield strength.
     #[must_use]
     pub fn skeleton_allowable_pa(&self) -> f64 {
         self.materials.skeleton_yield_pa
     }
 
-    /// Skin deflection allowable [m]: criterion fraction x criterion chord.
+    /// Skin deflection allowable \[m\]: criterion fraction x criterion chord.
     #[must_use]
     pub fn skin_deflection_allowable_m(&self) -> f64 {
         self.fsi_reference.skin_criterion_fraction * self.fsi_reference.skin_criterion_chord_m
     }
 
-    /// Estimated peak skeleton stress at load factor `n_z` [g] -> [Pa] (linear in |n_z|).
+    /// Estimated peak skeleton stress at load factor `n_z` \[g\] -> \[Pa\] (linear in |n_z|).
     #[must_use]
     pub fn skeleton_stress_pa(&self, n_z: f64) -> f64 {
         let f = &self.fsi_reference;
         f.skeleton_stress_pa * n_z.abs() / f.reference_load_factor_g
     }
 
-    /// Estimated peak skin deflection at load factor `n_z` [g] -> [m] (linear in |n_z|).
+    /// Estimated peak skin deflection at load factor `n_z` \[g\] -> \[m\] (linear in |n_z|).
     #[must_use]
     pub fn skin_deflection_m(&self, n_z: f64) -> f64 {
         let f = &self.fsi_reference;
         f.skin_deflection_m * n_z.abs() / f.reference_load_factor_g
     }
 
-    /// Response and margins of safety at load factor `n_z` [g].
+    /// Response and margins of safety at load factor `n_z` \[g\].
     #[must_use]
     pub fn margins(&self, n_z: f64) -> Margins {
         let stress = self.skeleton_stress_pa(n_z);
@@ -630,7 +630,7 @@ impl Limits {
         }
     }
 
-    /// Status of load factor `n_z` [g]. "Beyond" is strict: `n_z` equal to a threshold is within.
+    /// Status of load factor `n_z` \[g\]. "Beyond" is strict: `n_z` equal to a threshold is within.
     #[must_use]
     pub fn status(&self, n_z: f64) -> Status {
         if n_z > self.ultimate_positive_g() || n_z < self.ultimate_negative_g() {

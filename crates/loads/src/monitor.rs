@@ -33,11 +33,11 @@ use crate::limits::{Limits, MarginKind, Status};
 /// One load-factor sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LoadSample {
-    /// Time of the sample on its own clock [s] (e.g. the IMU header stamp).
+    /// Time of the sample on its own clock \[s\] (e.g. the IMU header stamp).
     pub t_s: f64,
-    /// Unfiltered load factor [g] (see [`crate::accel`]).
+    /// Unfiltered load factor \[g\] (see [`crate::accel`]).
     pub n_z_raw: f64,
-    /// Equivalent airspeed at the sample [m/s], if known; otherwise the last one given to
+    /// Equivalent airspeed at the sample \[m/s\], if known; otherwise the last one given to
     /// [`LoadMonitor::set_airspeed`] (if not older than `monitor.airspeed_max_age_s`) is used.
     pub airspeed_mps: Option<f64>,
 }
@@ -85,7 +85,7 @@ impl EventKind {
 }
 
 /// One episode (field for field `morphwing_msgs/OverloadEvent`, plus `id`, `truncated` and
-/// `samples`). Times are on the samples' clock [s].
+/// `samples`). Times are on the samples' clock \[s\].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Event {
     /// Episode number, shared by its opening and closing messages (from 1, in opening order).
@@ -94,18 +94,18 @@ pub struct Event {
     pub kind: EventKind,
     /// Human-readable summary.
     pub description: String,
-    /// First sample beyond the threshold [s].
+    /// First sample beyond the threshold \[s\].
     pub start_s: f64,
-    /// First sample back within the threshold, or the end of data [s]; `start_s` while in
+    /// First sample back within the threshold, or the end of data \[s\]; `start_s` while in
     /// progress.
     pub end_s: f64,
-    /// `end_s - start_s` [s].
+    /// `end_s - start_s` \[s\].
     pub duration_s: f64,
-    /// Largest |n_z| during the episode, with its sign [g].
+    /// Largest |n_z| during the episode, with its sign \[g\].
     pub peak_n_z: f64,
-    /// Time of `peak_n_z` [s].
+    /// Time of `peak_n_z` \[s\].
     pub peak_time_s: f64,
-    /// The threshold crossed, with its sign [g].
+    /// The threshold crossed, with its sign \[g\].
     pub limit_g: f64,
     /// Every unit was locked during the whole episode: `Some(true)`; a unit was unlocked at
     /// some sample: `Some(false)`; no lock status known at some sample: `None` (publish false).
@@ -122,35 +122,35 @@ pub struct Event {
 /// events that started or ended at it).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Evaluation {
-    /// Time of the sample [s].
+    /// Time of the sample \[s\].
     pub t_s: f64,
-    /// Load factor after the filter, used for every comparison [g].
+    /// Load factor after the filter, used for every comparison \[g\].
     pub n_z: f64,
-    /// Unfiltered load factor [g].
+    /// Unfiltered load factor \[g\].
     pub n_z_raw: f64,
-    /// Positive limit load factor [g].
+    /// Positive limit load factor \[g\].
     pub limit_positive: f64,
-    /// Negative limit load factor [g].
+    /// Negative limit load factor \[g\].
     pub limit_negative: f64,
-    /// Positive ultimate load factor [g].
+    /// Positive ultimate load factor \[g\].
     pub ultimate_positive: f64,
-    /// Negative ultimate load factor [g].
+    /// Negative ultimate load factor \[g\].
     pub ultimate_negative: f64,
-    /// Estimated peak skeleton stress [Pa].
+    /// Estimated peak skeleton stress \[Pa\].
     pub skeleton_stress: f64,
-    /// Skeleton allowable (PLA yield) [Pa].
+    /// Skeleton allowable (PLA yield) \[Pa\].
     pub skeleton_allowable: f64,
-    /// Estimated peak skin deflection [m].
+    /// Estimated peak skin deflection \[m\].
     pub skin_deflection: f64,
-    /// Skin deflection allowable [m].
+    /// Skin deflection allowable \[m\].
     pub skin_deflection_allowable: f64,
-    /// Load-factor margin against the limit on the side of n_z [1] (+inf at 0 g).
+    /// Load-factor margin against the limit on the side of n_z \[1\] (+inf at 0 g).
     pub margin_of_safety_load: f64,
-    /// Skeleton margin [1].
+    /// Skeleton margin \[1\].
     pub margin_of_safety_skeleton: f64,
-    /// Skin margin [1].
+    /// Skin margin \[1\].
     pub margin_of_safety_skin: f64,
-    /// Smallest margin [1].
+    /// Smallest margin \[1\].
     pub margin_of_safety: f64,
     /// Which margin is the smallest.
     pub margin_governing: MarginKind,
@@ -160,7 +160,7 @@ pub struct Evaluation {
     pub wing_locked: Option<bool>,
     /// Released at this sample; `None` if no wing state has been reported.
     pub wing_released: Option<bool>,
-    /// Airspeed attached to the sample [m/s EAS].
+    /// Airspeed attached to the sample \[m/s EAS\].
     pub airspeed_mps: Option<f64>,
     /// Events that started (in progress) or ended (closed) at this sample, closings first.
     pub events: Vec<Event>,
@@ -417,7 +417,7 @@ impl LoadMonitor {
     }
 
     /// The wing state as last reported (from `/wing/lock_status`); it applies to the samples
-    /// pushed after it. `t_s` [s] is the state's time stamp (kept for logs).
+    /// pushed after it. `t_s` \[s\] is the state's time stamp (kept for logs).
     pub fn set_wing_state(&mut self, t_s: f64, state: WingState) {
         if self.wing != Some(state) {
             tracing::debug!(t_s, ?state, "wing state");
@@ -425,7 +425,7 @@ impl LoadMonitor {
         self.wing = Some(state);
     }
 
-    /// The latest airspeed [m/s EAS] at `t_s` [s] (e.g. from VFR_HUD), attached to later
+    /// The latest airspeed \[m/s EAS\] at `t_s` \[s\] (e.g. from VFR_HUD), attached to later
     /// samples that carry none, while not older than `monitor.airspeed_max_age_s`.
     /// Non-finite values are ignored.
     pub fn set_airspeed(&mut self, t_s: f64, airspeed_mps: f64) {
@@ -434,7 +434,7 @@ impl LoadMonitor {
         }
     }
 
-    /// Time of the last accepted sample [s].
+    /// Time of the last accepted sample \[s\].
     #[must_use]
     pub fn last_time_s(&self) -> Option<f64> {
         self.last_t_s
@@ -560,7 +560,7 @@ impl LoadMonitor {
         })
     }
 
-    /// Closes every open episode at `t_end_s` [s] (the end of data; the last sample's time is
+    /// Closes every open episode at `t_end_s` \[s\] (the end of data; the last sample's time is
     /// used if `t_end_s` is earlier or not finite) and returns the closing events (`truncated`
     /// true), preceded by the opening of any episode not yet announced (min duration).
     pub fn finish(&mut self, t_end_s: f64) -> Vec<Event> {

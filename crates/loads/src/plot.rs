@@ -9,7 +9,7 @@ use crate::limits::Status;
 use crate::monitor::EventKind;
 use crate::report::{LoadReport, PlotPoint};
 
-/// Width and height of the plots [px].
+/// Width and height of the plots \[px\].
 pub const PLOT_SIZE: (u32, u32) = (1200, 650);
 /// Episodes drawn on the time plot (the report lists them all): keeps the SVG small.
 const MAX_DRAWN_EVENTS: usize = 500;

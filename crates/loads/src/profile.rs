@@ -4,7 +4,7 @@
 use crate::monitor::{Event, EventKind};
 use crate::report::ReportSummary;
 
-/// Checks that the profile reached both limit load factors (to within `tolerance_g` [g], from
+/// Checks that the profile reached both limit load factors (to within `tolerance_g` \[g\], from
 /// inside) and exceeded neither: no LIMIT_EXCEEDED, ULTIMATE_EXCEEDED or CRITICAL episode.
 ///
 /// # Errors
@@ -50,7 +50,7 @@ pub fn check_limits_reached_not_exceeded(
 }
 
 /// Finds the episode of `kind` whose peak is nearest `expected_peak_g` and checks it is within
-/// `tolerance_g` [g].
+/// `tolerance_g` \[g\].
 ///
 /// # Errors
 /// Why no episode matches.

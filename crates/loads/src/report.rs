@@ -14,11 +14,11 @@ use crate::vn::VnDiagram;
 /// One point kept for the plots.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct PlotPoint {
-    /// Time [s].
+    /// Time \[s\].
     pub t_s: f64,
-    /// Filtered load factor [g].
+    /// Filtered load factor \[g\].
     pub n_z: f64,
-    /// Airspeed [m/s EAS], if known.
+    /// Airspeed \[m/s EAS\], if known.
     pub airspeed_mps: Option<f64>,
     /// Status of the sample.
     pub status: Status,
@@ -64,7 +64,7 @@ pub struct Decimator {
     buckets: Vec<Bucket>,
 }
 
-/// Initial bucket width [s]: finer than any IMU rate, so short records keep every sample.
+/// Initial bucket width \[s\]: finer than any IMU rate, so short records keep every sample.
 const INITIAL_BUCKET_S: f64 = 1e-3;
 
 impl Decimator {
@@ -79,7 +79,7 @@ impl Decimator {
         }
     }
 
-    /// Current bucket width [s].
+    /// Current bucket width \[s\].
     #[must_use]
     pub fn bucket_width_s(&self) -> f64 {
         self.width_s
@@ -125,7 +125,7 @@ impl Decimator {
     }
 
     /// The kept points of the n_z trace in time order (per bucket its min and max), split into
-    /// runs at gaps longer than `gap_s` [s].
+    /// runs at gaps longer than `gap_s` \[s\].
     #[must_use]
     pub fn trace(&self, gap_s: f64) -> Vec<Vec<(f64, f64)>> {
         let mut runs: Vec<Vec<(f64, f64)>> = Vec::new();
@@ -171,7 +171,7 @@ impl Decimator {
 pub struct AtTime {
     /// The value.
     pub value: f64,
-    /// Its time [s].
+    /// Its time \[s\].
     pub t_s: f64,
 }
 
@@ -180,23 +180,23 @@ pub struct AtTime {
 pub struct ReportSummary {
     /// Samples evaluated.
     pub samples: u64,
-    /// First sample's time [s].
+    /// First sample's time \[s\].
     pub t_start_s: Option<f64>,
-    /// Last sample's time [s].
+    /// Last sample's time \[s\].
     pub t_end_s: Option<f64>,
-    /// Last minus first sample time [s].
+    /// Last minus first sample time \[s\].
     pub duration_s: f64,
-    /// Largest filtered n_z [g].
+    /// Largest filtered n_z \[g\].
     pub n_max: Option<f64>,
-    /// Smallest filtered n_z [g].
+    /// Smallest filtered n_z \[g\].
     pub n_min: Option<f64>,
-    /// Time of `n_max` (first sample reaching it) [s].
+    /// Time of `n_max` (first sample reaching it) \[s\].
     pub t_n_max_s: Option<f64>,
-    /// Time of `n_min` [s].
+    /// Time of `n_min` \[s\].
     pub t_n_min_s: Option<f64>,
-    /// Largest unfiltered n_z [g].
+    /// Largest unfiltered n_z \[g\].
     pub n_raw_max: Option<f64>,
-    /// Smallest unfiltered n_z [g].
+    /// Smallest unfiltered n_z \[g\].
     pub n_raw_min: Option<f64>,
     /// The filter used (`none`, `lowpass:5`, ...).
     pub filter: String,
@@ -210,19 +210,19 @@ pub struct ReportSummary {
     pub events_by_kind: BTreeMap<String, u64>,
     /// Episodes not kept in `events` because the list was full.
     pub events_dropped: u64,
-    /// Smallest margin of safety over all samples [1].
+    /// Smallest margin of safety over all samples \[1\].
     pub min_margin_of_safety: Option<f64>,
-    /// Time of the smallest margin [s].
+    /// Time of the smallest margin \[s\].
     pub t_min_margin_s: Option<f64>,
     /// Which margin it was (`load`, `skeleton`, `skin`).
     pub min_margin_component: Option<MarginKind>,
-    /// n_z at the smallest margin [g].
+    /// n_z at the smallest margin \[g\].
     pub n_at_min_margin: Option<f64>,
-    /// Smallest load, skeleton and skin margins separately [1].
+    /// Smallest load, skeleton and skin margins separately \[1\].
     pub min_margins: BTreeMap<String, AtTime>,
-    /// Largest estimated skeleton stress [Pa].
+    /// Largest estimated skeleton stress \[Pa\].
     pub max_skeleton_stress_pa: Option<f64>,
-    /// Largest estimated skin deflection [m].
+    /// Largest estimated skin deflection \[m\].
     pub max_skin_deflection_m: Option<f64>,
     /// Samples by status name.
     pub counts_by_status: BTreeMap<String, u64>,
@@ -230,7 +230,7 @@ pub struct ReportSummary {
     pub samples_released_unlocked: u64,
     /// Samples with an airspeed.
     pub samples_with_airspeed: u64,
-    /// Largest airspeed [m/s EAS] and its time.
+    /// Largest airspeed \[m/s EAS\] and its time.
     pub airspeed_max: Option<AtTime>,
     /// Samples (with an airspeed) outside the V-n manoeuvring envelope.
     pub samples_outside_envelope: u64,
@@ -238,26 +238,26 @@ pub struct ReportSummary {
     pub vn: VnDiagram,
 }
 
-/// Thresholds derived from the limits [g, Pa, m].
+/// Thresholds derived from the limits \[g, Pa, m\].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Thresholds {
-    /// Positive warning level [g].
+    /// Positive warning level \[g\].
     pub warning_positive_g: f64,
-    /// Negative warning level [g].
+    /// Negative warning level \[g\].
     pub warning_negative_g: f64,
-    /// Positive limit [g].
+    /// Positive limit \[g\].
     pub limit_positive_g: f64,
-    /// Negative limit [g].
+    /// Negative limit \[g\].
     pub limit_negative_g: f64,
-    /// Positive ultimate [g].
+    /// Positive ultimate \[g\].
     pub ultimate_positive_g: f64,
-    /// Negative ultimate [g].
+    /// Negative ultimate \[g\].
     pub ultimate_negative_g: f64,
-    /// Skeleton allowable [Pa].
+    /// Skeleton allowable \[Pa\].
     pub skeleton_allowable_pa: f64,
-    /// Skin deflection allowable [m].
+    /// Skin deflection allowable \[m\].
     pub skin_deflection_allowable_m: f64,
-    /// Carries-load threshold for CRITICAL [g].
+    /// Carries-load threshold for CRITICAL \[g\].
     pub carries_load_threshold_g: f64,
 }
 

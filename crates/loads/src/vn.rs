@@ -1,5 +1,5 @@
 //! The V-n diagram: manoeuvring envelope and gust lines (14 CFR 23.333/23.335/23.337/23.341;
-//! ../shared/reference/structural-loads.md). Speeds are equivalent airspeeds [m/s], load
+//! ../shared/reference/structural-loads.md). Speeds are equivalent airspeeds \[m/s\], load
 //! factors in g.
 //!
 //! - Stall lines `n = (V / V_S1)^2` and `n = -(V / V_S,inv)^2`, `V_S = sqrt(2 W / (rho S C_L))`.
@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use crate::accel::G0;
 use crate::limits::{Aircraft, LoadFactorLimits};
 
-/// Stall speed [m/s EAS] at lift coefficient `cl` (its magnitude) in 1 g flight.
+/// Stall speed \[m/s EAS\] at lift coefficient `cl` (its magnitude) in 1 g flight.
 #[must_use]
 pub fn stall_speed_mps(a: &Aircraft, cl: f64) -> f64 {
     let w = a.mass_kg * G0;
@@ -23,42 +23,42 @@ pub fn stall_speed_mps(a: &Aircraft, cl: f64) -> f64 {
 /// The characteristic speeds and load factors of the V-n diagram.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct VnDiagram {
-    /// Weight [N].
+    /// Weight \[N\].
     pub weight_n: f64,
-    /// Wing loading W/S [Pa].
+    /// Wing loading W/S \[Pa\].
     pub wing_loading_pa: f64,
-    /// 1 g stall speed at C_L,max [m/s EAS].
+    /// 1 g stall speed at C_L,max \[m/s EAS\].
     pub v_s1_mps: f64,
-    /// 1 g inverted stall speed at C_L,min [m/s EAS].
+    /// 1 g inverted stall speed at C_L,min \[m/s EAS\].
     pub v_s_inv_mps: f64,
-    /// Manoeuvring speed V_A = V_S1 sqrt(n_lim,pos) [m/s EAS].
+    /// Manoeuvring speed V_A = V_S1 sqrt(n_lim,pos) \[m/s EAS\].
     pub v_a_mps: f64,
     /// Speed where the negative stall line meets the negative limit, V_S,inv sqrt(-n_lim,neg)
-    /// [m/s EAS].
+    /// \[m/s EAS\].
     pub v_g_mps: f64,
-    /// Design cruise speed [m/s EAS].
+    /// Design cruise speed \[m/s EAS\].
     pub v_c_mps: f64,
-    /// Design dive speed [m/s EAS].
+    /// Design dive speed \[m/s EAS\].
     pub v_d_mps: f64,
-    /// Positive limit load factor [g].
+    /// Positive limit load factor \[g\].
     pub limit_positive_g: f64,
-    /// Negative limit load factor [g].
+    /// Negative limit load factor \[g\].
     pub limit_negative_g: f64,
-    /// Airplane mass ratio mu [1].
+    /// Airplane mass ratio mu \[1\].
     pub gust_mass_ratio: f64,
-    /// Gust alleviation factor K_g [1].
+    /// Gust alleviation factor K_g \[1\].
     pub gust_alleviation_factor: f64,
-    /// Derived gust velocity at V_C [m/s].
+    /// Derived gust velocity at V_C \[m/s\].
     pub gust_vc_mps: f64,
-    /// Derived gust velocity at V_D [m/s].
+    /// Derived gust velocity at V_D \[m/s\].
     pub gust_vd_mps: f64,
-    /// Gust load factors at V_C, up and down gust [g].
+    /// Gust load factors at V_C, up and down gust \[g\].
     pub gust_n_at_vc: (f64, f64),
-    /// Gust load factors at V_D, up and down gust [g].
+    /// Gust load factors at V_D, up and down gust \[g\].
     pub gust_n_at_vd: (f64, f64),
-    /// Lift-curve slope [1/rad].
+    /// Lift-curve slope \[1/rad\].
     pub lift_curve_slope_per_rad: f64,
-    /// Density the EAS refer to [kg/m^3].
+    /// Density the EAS refer to \[kg/m^3\].
     pub air_density_kgpm3: f64,
 }
 
@@ -104,19 +104,19 @@ impl VnDiagram {
         d
     }
 
-    /// Positive stall line (V / V_S1)^2 [g] at `v_mps` [m/s EAS].
+    /// Positive stall line (V / V_S1)^2 \[g\] at `v_mps` \[m/s EAS\].
     #[must_use]
     pub fn stall_n_positive(&self, v_mps: f64) -> f64 {
         (v_mps / self.v_s1_mps).powi(2)
     }
 
-    /// Negative stall line -(V / V_S,inv)^2 [g].
+    /// Negative stall line -(V / V_S,inv)^2 \[g\].
     #[must_use]
     pub fn stall_n_negative(&self, v_mps: f64) -> f64 {
         -(v_mps / self.v_s_inv_mps).powi(2)
     }
 
-    /// Gust load factor [g] at `v_mps` [m/s EAS] for a derived gust `u_de_mps` [m/s] (up > 0).
+    /// Gust load factor \[g\] at `v_mps` \[m/s EAS\] for a derived gust `u_de_mps` \[m/s\] (up > 0).
     #[must_use]
     pub fn gust_n(&self, v_mps: f64, u_de_mps: f64) -> f64 {
         1.0 + self.gust_alleviation_factor
@@ -127,7 +127,7 @@ impl VnDiagram {
             / (2.0 * self.wing_loading_pa)
     }
 
-    /// Upper boundary of the manoeuvring envelope at `v_mps` [g]; `None` beyond V_D or below 0.
+    /// Upper boundary of the manoeuvring envelope at `v_mps` \[g\]; `None` beyond V_D or below 0.
     #[must_use]
     pub fn n_max(&self, v_mps: f64) -> Option<f64> {
         if !(0.0..=self.v_d_mps).contains(&v_mps) {
@@ -136,7 +136,7 @@ impl VnDiagram {
         Some(self.stall_n_positive(v_mps).min(self.limit_positive_g))
     }
 
-    /// Lower boundary of the manoeuvring envelope at `v_mps` [g]; `None` beyond V_D or below 0.
+    /// Lower boundary of the manoeuvring envelope at `v_mps` \[g\]; `None` beyond V_D or below 0.
     #[must_use]
     pub fn n_min(&self, v_mps: f64) -> Option<f64> {
         if !(0.0..=self.v_d_mps).contains(&v_mps) {
@@ -150,7 +150,7 @@ impl VnDiagram {
         Some(self.stall_n_negative(v_mps).max(structural))
     }
 
-    /// Whether the point (`v_mps` [m/s EAS], `n_z` [g]) lies inside (or on) the manoeuvring
+    /// Whether the point (`v_mps` \[m/s EAS\], `n_z` \[g\]) lies inside (or on) the manoeuvring
     /// envelope.
     #[must_use]
     pub fn contains(&self, v_mps: f64, n_z: f64) -> bool {
@@ -160,7 +160,7 @@ impl VnDiagram {
         }
     }
 
-    /// The closed envelope boundary as (V [m/s], n [g]) points, counter-clockwise from the
+    /// The closed envelope boundary as (V \[m/s\], n \[g\]) points, counter-clockwise from the
     /// origin, with `steps` points on each stall curve.
     #[must_use]
     pub fn envelope_polyline(&self, steps: usize) -> Vec<(f64, f64)> {

@@ -91,7 +91,7 @@ enum Cmd {
         /// Require an episode KIND:PEAK (e.g. LIMIT_EXCEEDED:3.1), peak within the tolerance.
         #[arg(long = "expect")]
         expect: Vec<String>,
-        /// Tolerance [g].
+        /// Tolerance (g).
         #[arg(long, default_value_t = 0.05)]
         tolerance: f64,
     },
