@@ -446,6 +446,15 @@ impl Scan<'_> {
 }
 
 pub(crate) fn index_file(path: &Path, opts: &ReadOptions) -> Result<FileIndex> {
+    index_file_mode(path, opts, false)
+}
+
+/// Index a file; `force_scan` ignores an intact summary and scans (checking every chunk).
+pub(crate) fn index_file_mode(
+    path: &Path,
+    opts: &ReadOptions,
+    force_scan: bool,
+) -> Result<FileIndex> {
     let file = File::open(path).map_err(|e| BagError::io(path, "open", e))?;
     let size = file
         .metadata()
@@ -518,7 +527,12 @@ pub(crate) fn index_file(path: &Path, opts: &ReadOptions) -> Result<FileIndex> {
             }
         }
     }
-    match read_summary(path, &mut r, size, &mut idx) {
+    let summary = if force_scan {
+        Ok(false)
+    } else {
+        read_summary(path, &mut r, size, &mut idx)
+    };
+    match summary {
         Ok(true) => {
             idx.summary.indexed = true;
             idx.terminated = true;
@@ -659,6 +673,23 @@ fn read_summary(path: &Path, r: &mut PosReader, size: u64, idx: &mut FileIndex) 
         }
         let header = mcap::parse_chunk_header(&hb[9..])
             .map_err(|e| corrupt(ci.chunk_start_offset, e.what.into()))?;
+
+        let rec_len = u64::from_le_bytes(hb[1..9].try_into().unwrap_or([0; 8]));
+        if rec_len.saturating_add(9) != ci.chunk_length
+            || header.records_at.saturating_add(header.records_len) != rec_len
+        {
+            idx.damage.push((
+                ci.message_start_time,
+                corrupt(
+                    ci.chunk_start_offset,
+                    format!(
+                        "chunk header disagrees with its index (length {rec_len}, index says {})",
+                        ci.chunk_length.saturating_sub(9)
+                    ),
+                ),
+            ));
+            continue;
+        }
         idx.blocks.push(Block {
             offset: ci.chunk_start_offset,
             start: ci.message_start_time,
@@ -1140,17 +1171,19 @@ impl BagReader {
             }
             chan_topic.push(m);
         }
-        // Topics known only from metadata.yaml (e.g. 0 messages and not in any file) are added,
-        // and metadata.yaml's QoS / hash fill in what the files lack.
+        // Topics known only from metadata.yaml (e.g. 0 messages and not in any file) are added;
+        // metadata.yaml's QoS and hash win over the channel metadata, as in rosbag2.
         if let Some(md) = &metadata_yaml {
             for t in &md.topics_with_message_count {
                 let tm = &t.topic_metadata;
                 match topics.iter_mut().find(|x| x.name == tm.name) {
                     Some(x) => {
-                        if x.offered_qos_profiles.is_empty() && x.qos_error.is_none() {
+                        // rosbag2's reader takes the topics from metadata.yaml when it exists.
+                        if !tm.offered_qos_profiles.is_empty() || x.qos_error.is_some() {
                             x.offered_qos_profiles = tm.offered_qos_profiles.clone();
+                            x.qos_error = None;
                         }
-                        if x.type_description_hash.is_empty() {
+                        if !tm.type_description_hash.is_empty() {
                             x.type_description_hash = tm.type_description_hash.clone();
                         }
                     }
@@ -1380,7 +1413,19 @@ impl MessageIter {
         let mut schemas = BTreeMap::new();
         let mut channels = BTreeMap::new();
         let (data, mut entries) = match &b.kind {
-            BlockKind::Chunk { header, .. } => {
+            BlockKind::Chunk { header, record_len } => {
+                if header
+                    .records_at
+                    .saturating_add(header.records_len)
+                    .saturating_add(9)
+                    != *record_len
+                {
+                    return Err(BagError::Corrupt {
+                        path: path.clone(),
+                        offset: b.offset,
+                        problem: "chunk record length disagrees with its header".into(),
+                    });
+                }
                 let mut buf = vec![0u8; header.records_len as usize];
                 file.read_exact_at(&mut buf, b.offset + 9 + header.records_at)
                     .map_err(|e| {

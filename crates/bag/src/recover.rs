@@ -21,7 +21,8 @@ use crate::metadata::{
 };
 use crate::qos;
 use crate::reader::{
-    Block, BlockKind, FileIndex, ReadOptions, decompress, index_file, parse_chunk_records,
+    Block, BlockKind, FileIndex, ReadOptions, decompress, index_file, index_file_mode,
+    parse_chunk_records,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -169,6 +170,17 @@ pub fn recover_with(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Recove
     let mut indexes: Vec<(PathBuf, Option<FileIndex>, Option<String>)> = Vec::new();
     for p in &paths {
         match index_file(p, opts) {
+            Ok(ix) if ix.summary.indexed && !chunks_ok(p, &ix) => {
+                // The summary is intact but a chunk is damaged: index by a full scan.
+                match index_file_mode(p, opts, true) {
+                    Ok(mut ix) => {
+                        // A scan of a file with a footer stops at its data end, cleanly.
+                        ix.resynced = true;
+                        indexes.push((p.clone(), Some(ix), None))
+                    }
+                    Err(e) => indexes.push((p.clone(), None, Some(e.to_string()))),
+                }
+            }
             Ok(ix) => indexes.push((p.clone(), Some(ix), None)),
             Err(e) => indexes.push((p.clone(), None, Some(e.to_string()))),
         }
@@ -666,4 +678,38 @@ fn rewrite(path: &Path, ix: &FileIndex, md: &BagMetadata) -> Result<(u64, PathBu
         let _ = d.sync_all();
     }
     Ok((w, backup))
+}
+
+/// Whether every chunk of an indexed file decompresses and passes its CRC.
+fn chunks_ok(path: &Path, ix: &FileIndex) -> bool {
+    let Some(file) = ix.file.as_ref() else {
+        return false;
+    };
+    ix.blocks.iter().all(|b| match &b.kind {
+        BlockKind::Chunk { header, record_len } => {
+            if header
+                .records_at
+                .saturating_add(header.records_len)
+                .saturating_add(9)
+                != *record_len
+            {
+                return false;
+            }
+            let mut buf = vec![0u8; header.records_len as usize];
+            file.read_exact_at(&mut buf, b.offset + 9 + header.records_at)
+                .is_ok()
+                && decompress(path, b.offset, header, &buf)
+                    .and_then(|raw| {
+                        parse_chunk_records(
+                            path,
+                            b.offset,
+                            &raw,
+                            &mut BTreeMap::new(),
+                            &mut BTreeMap::new(),
+                        )
+                    })
+                    .is_ok()
+        }
+        BlockKind::Loose { .. } => true,
+    }) && ix.damage.is_empty()
 }

@@ -1,0 +1,286 @@
+//! Bad input: truncation at every offset, garbage in chunks, missing summary, unknown compression;
+//! and recovery of each. The reader never panics, yields every message that lies before the
+//! damage, reports the damage with file and offset, and `recover` produces an intact bag.
+mod common;
+use common::*;
+use morphwing_bag::{BagReader, WriterOptions, recover};
+use std::path::Path;
+
+/// End offsets of the chunk records of a file written by us, with their message counts.
+fn chunk_ends(path: &Path) -> Vec<(u64, usize)> {
+    let bytes = std::fs::read(path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let mut v: Vec<(u64, usize)> = summary
+        .chunk_indexes
+        .iter()
+        .map(|c| {
+            // Count messages in the chunk from its message index records.
+            let n = summary
+                .read_message_indexes(&bytes, c)
+                .unwrap()
+                .values()
+                .map(|v| v.len())
+                .sum();
+            (c.chunk_start_offset + c.chunk_length, n)
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn truncation_at_every_offset() {
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path().join("tr");
+    let sent = small_bag(
+        &dir,
+        12,
+        WriterOptions {
+            chunk_size: 1,
+            ..Default::default()
+        },
+    );
+    let file = dir.join("tr_0.mcap");
+    let bytes = std::fs::read(&file).unwrap();
+    let ends = chunk_ends(&file);
+    assert_eq!(ends.len(), 12, "one message per chunk");
+    let cut_dir = d.path().join("cut");
+    std::fs::create_dir(&cut_dir).unwrap();
+    let cut_file = cut_dir.join("tr_0.mcap");
+    let mut checked = 0;
+    for cut in 0..bytes.len() {
+        std::fs::write(&cut_file, &bytes[..cut]).unwrap();
+        let expect: usize = ends
+            .iter()
+            .filter(|(e, _)| *e <= cut as u64)
+            .map(|(_, n)| n)
+            .sum();
+        match BagReader::open(&cut_file) {
+            Err(e) => {
+                assert!(cut < 40, "open failed at cut {cut}: {e}");
+                assert!(e.to_string().contains("tr_0.mcap"), "{e}");
+            }
+            Ok(r) => {
+                let (got, errs) = read_all(&r);
+                assert_eq!(got.len(), expect, "cut {cut}: every message before the cut");
+                assert_eq!(got[..], sent[..expect], "cut {cut}");
+                if cut < bytes.len() {
+                    assert!(
+                        !errs.is_empty() || !r.files()[0].indexed,
+                        "cut {cut}: damage reported"
+                    );
+                    for e in &errs {
+                        assert!(
+                            e.contains("tr_0.mcap") && e.contains("byte"),
+                            "cut {cut}: {e}"
+                        );
+                    }
+                }
+            }
+        }
+        checked += 1;
+    }
+    assert_eq!(checked, bytes.len());
+}
+
+#[test]
+fn recovery_at_many_offsets() {
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path().join("rc");
+    let sent = small_bag(
+        &dir,
+        12,
+        WriterOptions {
+            chunk_size: 1,
+            ..Default::default()
+        },
+    );
+    let file = dir.join("rc_0.mcap");
+    let bytes = std::fs::read(&file).unwrap();
+    let ends = chunk_ends(&file);
+    let data_end = ends.last().unwrap().0 as usize;
+    for cut in (60..bytes.len())
+        .step_by(7)
+        .chain([data_end, data_end + 1, bytes.len() - 1])
+    {
+        let bag = d.path().join(format!("cut{cut}"));
+        std::fs::create_dir(&bag).unwrap();
+        std::fs::write(bag.join("rc_0.mcap"), &bytes[..cut]).unwrap();
+        let expect: usize = ends
+            .iter()
+            .filter(|(e, _)| *e <= cut as u64)
+            .map(|(_, n)| n)
+            .sum();
+        let rep = recover(&bag).unwrap_or_else(|e| panic!("cut {cut}: {e}"));
+        assert_eq!(rep.messages as usize, expect, "cut {cut}");
+        let r = BagReader::open(&bag).unwrap();
+        assert!(!r.needs_recovery(), "cut {cut}: {:?}", r.problems());
+        assert!(r.files()[0].indexed);
+        let (got, errs) = read_all(&r);
+        assert!(errs.is_empty(), "cut {cut}: {errs:?}");
+        assert_eq!(got[..], sent[..expect], "cut {cut}");
+        let md = r.metadata_yaml().unwrap();
+        assert_eq!(md.message_count as usize, expect);
+        // The mcap crate agrees.
+        let b = std::fs::read(bag.join("rc_0.mcap")).unwrap();
+        let n = mcap::MessageStream::new(&b).unwrap().count();
+        assert_eq!(n, expect, "cut {cut}");
+        std::fs::remove_dir_all(&bag).unwrap();
+    }
+}
+
+#[test]
+fn garbage_in_a_chunk_and_unknown_compression() {
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path().join("gb");
+    let sent = small_bag(
+        &dir,
+        12,
+        WriterOptions {
+            chunk_size: 1,
+            ..Default::default()
+        },
+    );
+    let file = dir.join("gb_0.mcap");
+    let ends = chunk_ends(&file);
+    let mut bytes = std::fs::read(&file).unwrap();
+    // Garbage in the payload of the sixth chunk (its last bytes: CRC mismatch).
+    let p = ends[5].0 as usize - 10;
+    for b in &mut bytes[p..p + 8] {
+        *b ^= 0xff;
+    }
+    std::fs::write(&file, &bytes).unwrap();
+    let r = BagReader::open(&dir).unwrap();
+    let (got, errs) = read_all(&r);
+    assert_eq!(errs.len(), 1, "{errs:?}");
+    assert!(
+        errs[0].contains("CRC") && errs[0].contains("gb_0.mcap"),
+        "{}",
+        errs[0]
+    );
+    assert_eq!(got.len(), 11, "everything but the damaged chunk");
+    assert_eq!(got[..5], sent[..5]);
+    assert_eq!(got[5..], sent[6..]);
+    let rep = recover(&dir).unwrap();
+    assert_eq!(
+        rep.files[0].action,
+        morphwing_bag::recover::RecoveryAction::Rewritten
+    );
+    assert!(rep.files[0].backup.as_ref().unwrap().exists());
+    let r = BagReader::open(&dir).unwrap();
+    assert!(!r.needs_recovery(), "{:?}", r.problems());
+    assert_eq!(read_all(&r), (got, vec![]));
+
+    // Unknown compression: rename the compression of chunk 3 ("" -> "xz" is not possible in
+    // place, so write a chunk with lz4 and rename it to "lz5").
+    let dir = d.path().join("uc");
+    let sent = small_bag(
+        &dir,
+        6,
+        WriterOptions {
+            chunk_size: 1,
+            compression: morphwing_bag::Compression::Lz4,
+            ..Default::default()
+        },
+    );
+    let file = dir.join("uc_0.mcap");
+    let mut bytes = std::fs::read(&file).unwrap();
+    let ends = chunk_ends(&file);
+    let at = bytes[ends[1].0 as usize..]
+        .windows(3)
+        .position(|w| w == b"lz4")
+        .unwrap()
+        + ends[1].0 as usize;
+    bytes[at + 2] = b'5';
+    std::fs::write(&file, &bytes).unwrap();
+    let r = BagReader::open(&dir).unwrap();
+    let (got, errs) = read_all(&r);
+    assert_eq!(got.len(), 5);
+    assert_eq!(got[..2], sent[..2]);
+    assert_eq!(errs.len(), 1);
+    assert!(
+        errs[0].contains("unsupported compression \"lz5\""),
+        "{}",
+        errs[0]
+    );
+}
+
+#[test]
+fn garbage_between_records_resyncs_and_missing_summary_scans() {
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path().join("rs");
+    let sent = small_bag(
+        &dir,
+        12,
+        WriterOptions {
+            chunk_size: 1,
+            ..Default::default()
+        },
+    );
+    let file = dir.join("rs_0.mcap");
+    let ends = chunk_ends(&file);
+    let bytes = std::fs::read(&file).unwrap();
+    // Insert 100 bytes of junk after chunk 6 (and its message index) and drop the summary.
+    let cut = ends[5].0 as usize;
+    // The message index follows the chunk: find the next chunk start.
+    let next = ends[6].0 as usize - (ends[6].0 - ends[5].0) as usize;
+    let _ = next;
+    let idx_end = {
+        let mut p = cut;
+        while bytes[p] == 0x07 {
+            let len = u64::from_le_bytes(bytes[p + 1..p + 9].try_into().unwrap()) as usize;
+            p += 9 + len;
+        }
+        p
+    };
+    let data_end = ends.last().unwrap().0 as usize;
+    let mut out = bytes[..idx_end].to_vec();
+    out.extend(std::iter::repeat_n(0x42u8, 100));
+    out.extend_from_slice(&bytes[idx_end..data_end]);
+    std::fs::write(&file, &out).unwrap();
+    let r = BagReader::open(&dir).unwrap();
+    assert!(!r.files()[0].indexed);
+    let (got, errs) = read_all(&r);
+    assert_eq!(got, sent, "all messages survive junk between records");
+    assert!(
+        errs.iter()
+            .any(|e| e.contains(&format!("byte {idx_end}")) && e.contains("skipped")),
+        "{errs:?}"
+    );
+    let rep = recover(&dir).unwrap();
+    assert_eq!(rep.messages, 12);
+    let r = BagReader::open(&dir).unwrap();
+    assert!(!r.needs_recovery());
+    assert_eq!(read_all(&r).0, sent);
+}
+
+#[test]
+fn never_panics_on_random_corruption() {
+    use rand::{Rng, SeedableRng};
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path().join("fz");
+    small_bag(
+        &dir,
+        20,
+        WriterOptions {
+            chunk_size: 200,
+            compression: morphwing_bag::Compression::Zstd { level: 1 },
+            ..Default::default()
+        },
+    );
+    let file = dir.join("fz_0.mcap");
+    let orig = std::fs::read(&file).unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+    for _ in 0..300 {
+        let mut b = orig.clone();
+        for _ in 0..rng.random_range(1..6) {
+            let i = rng.random_range(0..b.len());
+            b[i] = rng.random();
+        }
+        std::fs::write(&file, &b).unwrap();
+        if let Ok(r) = BagReader::open(&dir) {
+            let _ = read_all(&r);
+            let _ = morphwing_bag::BagInfo::from_reader(&r).to_text();
+        }
+    }
+}
