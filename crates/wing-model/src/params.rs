@@ -255,13 +255,15 @@ impl WingParams {
             match serde_path_to_error::deserialize::<_, WingParams>(de) {
                 Ok(p) => p,
                 Err(e) => {
-                    let field = e.path().to_string();
+                    let path = e.path().to_string();
+                    let field = path.strip_suffix(".?").unwrap_or(&path).to_string();
                     let inner = e.into_inner();
                     let (line, column) = inner
                         .location()
                         .map(|l| (Some(l.line()), Some(l.column())))
                         .unwrap_or((None, None));
                     let line = line.or_else(|| locate_field(text, &field));
+                    let message = strip_prefix_path(&strip_location(&inner.to_string()), &field);
                     return Err(WingError::Yaml {
                         location: Location {
                             file: file.map(Path::to_path_buf),
@@ -269,7 +271,7 @@ impl WingParams {
                             column,
                         },
                         field,
-                        message: strip_location(&inner.to_string()),
+                        message,
                     });
                 }
             }
@@ -433,13 +435,28 @@ fn is_blank_yaml(text: &str) -> bool {
     })
 }
 
-/// serde_yaml appends " at line L column C" to its messages; the location is reported
+/// serde_yaml embeds " at line L column C" in its messages; the location is reported
 /// separately.
 fn strip_location(msg: &str) -> String {
-    match msg.rfind(" at line ") {
-        Some(i) => msg[..i].to_string(),
-        None => msg.to_string(),
+    let mut out = String::with_capacity(msg.len());
+    let mut rest = msg;
+    while let Some(i) = rest.find(" at line ") {
+        out.push_str(&rest[..i]);
+        let tail = &rest[i + " at line ".len()..];
+        let digits = |s: &str| s.find(|c: char| !c.is_ascii_digit()).unwrap_or(s.len());
+        let after_line = &tail[digits(tail)..];
+        rest = match after_line.strip_prefix(" column ") {
+            Some(c) => &c[digits(c)..],
+            None => after_line,
+        };
     }
+    out.push_str(rest);
+    out
+}
+
+/// serde_yaml prefixes messages with the field path; the path is reported separately.
+fn strip_prefix_path(msg: &str, field: &str) -> String {
+    msg.strip_prefix(&format!("{field}: ")).unwrap_or(msg).to_string()
 }
 
 /// Finds the 1-based line of a dotted field path (`unit.spring.wire_diameter_m`) in block-style

@@ -732,6 +732,7 @@ impl<'a> Engine<'a> {
     }
 
     fn push_event(&mut self, t: f64, unit: usize, kind: EventKind, energy_j: f64) {
+        tracing::trace!(t_s = t, unit = unit + 1, ?kind, energy_j, status = ?self.status, "raw event");
         self.events.push(DeploymentEvent { t_s: t, unit: unit + 1, kind, energy_j });
     }
 
@@ -782,7 +783,9 @@ impl<'a> Engine<'a> {
         if !contacts.is_empty() {
             self.impact(t, y, &contacts);
         }
-        self.resolve_rest_contacts(t, y, &released);
+        // released units stay candidates: the (jerk-level) LCP confirms which leave
+        let _ = released;
+        self.resolve_rest_contacts(t, y, &[]);
     }
 
     /// Plastic impact of `hitting` units on the fold stop, with the units already held there as
@@ -848,7 +851,10 @@ impl<'a> Engine<'a> {
     }
 
     /// Decides which units resting on the fold stop (coordinate at the stop, zero velocity) are
-    /// held by it: the acceleration LCP with the stop reactions as unknowns.
+    /// held by it: the acceleration-level LCP with the stop reactions as unknowns. Units for
+    /// which it is degenerate (zero reaction and zero acceleration, as when a stack of held
+    /// units loses its load at one instant: their reactions are then identical) are decided by
+    /// the same LCP one derivative higher (reaction rates against jerks).
     fn resolve_rest_contacts(&mut self, t: f64, y: &mut [f64], exclude: &[usize]) {
         let n = self.n;
         let Some(stop) = self.stop else { return };
@@ -861,36 +867,76 @@ impl<'a> Engine<'a> {
                     && y[n + k].abs() <= 1e-12 * vscale
             })
             .collect();
-        let before: Vec<Status> = self.status.clone();
-        for &k in &cand {
-            self.status[k] = Status::Free;
-        }
         if cand.is_empty() {
             return;
         }
+        let before: Vec<Status> = self.status.clone();
+        for &k in &cand {
+            self.status[k] = Status::Free;
+            y[k] = stop;
+            y[n + k] = 0.0;
+        }
         let fset = self.not_locked();
-        let (qv, vv) = y.split_at_mut(n);
         let mut acc = vec![0.0; n];
-        if !self.d.accelerations(qv, vv, &fset, &mut acc, &mut self.ws) {
+        if !self.d.accelerations(&y[..n], &y[n..], &fset, &mut acc, &mut self.ws) {
             return;
         }
-        let cols = self.inverse_columns(qv, &fset, &cand);
-        let m = cand.len();
-        let a: Vec<f64> = (0..m * m).map(|ab| cols[ab % m][cand[ab / m]]).collect();
-        let qlcp: Vec<f64> = cand.iter().map(|&p| -acc[p]).collect();
-        let z = lcp_spd(&a, &qlcp).unwrap_or_else(|| qlcp.iter().map(|q| if *q < 0.0 { 1.0 } else { 0.0 }).collect());
+        let ascale = fset.iter().fold(1e-300_f64, |m, &k| m.max(acc[k].abs()));
+        let (z, w) = self.contact_lcp(&y[..n], &fset, &cand, &acc);
+        let tol = 1e-8 * ascale;
+        let mut hold: Vec<bool> = z.iter().map(|&zc| zc > tol).collect();
+        let degenerate: Vec<usize> = (0..cand.len()).filter(|&c| z[c] <= tol && w[c] <= tol).collect();
+        if !degenerate.is_empty() {
+            for (c, &p) in cand.iter().enumerate() {
+                self.status[p] = if hold[c] { Status::Held } else { Status::Free };
+            }
+            let free = self.free();
+            let mut a0 = vec![0.0; n];
+            let mut a1 = vec![0.0; n];
+            let ok0 = self.d.accelerations(&y[..n], &y[n..], &free, &mut a0, &mut self.ws);
+            // jerk along the trajectory by a forward difference over a tiny time step
+            let dt = 1e-8;
+            let mut y1 = y.to_vec();
+            for &k in &free {
+                y1[k] += dt * y[n + k];
+                y1[n + k] += dt * a0[k];
+            }
+            let ok1 = self.d.accelerations(&y1[..n], &y1[n..], &free, &mut a1, &mut self.ws);
+            if ok0 && ok1 {
+                let jerk: Vec<f64> = (0..n).map(|k| (a1[k] - a0[k]) / dt).collect();
+                let dcand: Vec<usize> = degenerate.iter().map(|&c| cand[c]).collect();
+                let (zd, _) = self.contact_lcp(&y[..n], &free, &dcand, &jerk);
+                for (k, &c) in degenerate.iter().enumerate() {
+                    hold[c] = zd[k] > 0.0;
+                }
+            }
+        }
         for (c, &p) in cand.iter().enumerate() {
-            if z[c] > 0.0 {
+            if hold[c] {
                 self.status[p] = Status::Held;
-                qv[p] = stop;
-                vv[p] = 0.0;
                 if before[p] != Status::Held {
                     self.push_event(t, p, EventKind::FoldStopHold, 0.0);
                 }
-            } else if before[p] == Status::Held {
-                self.push_event(t, p, EventKind::FoldStopRelease, 0.0);
+            } else {
+                self.status[p] = Status::Free;
+                if before[p] == Status::Held {
+                    self.push_event(t, p, EventKind::FoldStopRelease, 0.0);
+                }
             }
         }
+    }
+
+    /// The contact LCP for units `cand` resting on the stop, given the unconstrained rates
+    /// `rate` (accelerations or jerks) with the DOFs in `fset` free: w = -rate_P + (M_FF^-1)_PP z.
+    /// Returns (z, w).
+    fn contact_lcp(&mut self, q: &[f64], fset: &[usize], cand: &[usize], rate: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let m = cand.len();
+        let cols = self.inverse_columns(q, fset, cand);
+        let a: Vec<f64> = (0..m * m).map(|ab| cols[ab % m][cand[ab / m]]).collect();
+        let qlcp: Vec<f64> = cand.iter().map(|&p| -rate[p]).collect();
+        let z = lcp_spd(&a, &qlcp).unwrap_or_else(|| qlcp.iter().map(|q| if *q < 0.0 { 1.0 } else { 0.0 }).collect());
+        let w: Vec<f64> = (0..m).map(|r| qlcp[r] + (0..m).map(|c| a[r * m + c] * z[c]).sum::<f64>()).collect();
+        (z, w)
     }
 }
 
