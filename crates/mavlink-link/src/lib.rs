@@ -14,6 +14,7 @@ pub mod dialect;
 pub mod frame;
 pub mod frames;
 pub mod geoid;
+pub mod link;
 pub mod modes;
 pub mod outgoing;
 pub mod parser;
