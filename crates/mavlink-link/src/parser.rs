@@ -156,15 +156,16 @@ impl ParserStats {
 struct Pending {
     start: u64,
     end: u64,
-    hdr: Header,
+    hdr: Option<Header>,
     kind: PendingKind,
 }
 
 #[derive(Debug, Clone, Copy)]
 enum PendingKind {
     Crc { got: u16, expected: u16 },
-    /// The stream ended inside the frame, which announced this length.
-    EndOfStream { announced: usize },
+    /// The frame was cut: the stream ended inside it, or the next frame starts before its
+    /// header was complete. It announced this length.
+    Cut { announced: usize },
 }
 
 /// The streaming frame parser. Memory: one buffer of at most the unconsumed input plus one
@@ -306,7 +307,7 @@ impl FrameParser {
                     self.stats.crc_error_bytes += len as u64;
                     FrameErrorKind::CrcMismatch { got, expected }
                 }
-                PendingKind::EndOfStream { announced } => {
+                PendingKind::Cut { announced } => {
                     self.stats.truncated += 1;
                     self.stats.truncated_bytes += len as u64;
                     FrameErrorKind::Truncated {
@@ -318,7 +319,7 @@ impl FrameParser {
                 kind,
                 offset: p.start,
                 len,
-                header: Some(p.hdr),
+                header: p.hdr,
             }));
         }
     }
@@ -333,12 +334,12 @@ impl FrameParser {
                 kind: FrameErrorKind::Truncated {
                     announced: Some(match p.kind {
                         PendingKind::Crc { .. } => (p.end - p.start) as usize,
-                        PendingKind::EndOfStream { announced } => announced,
+                        PendingKind::Cut { announced } => announced,
                     }),
                 },
                 offset: p.start,
                 len,
-                header: Some(p.hdr),
+                header: p.hdr,
             }));
         }
     }
@@ -394,21 +395,21 @@ impl FrameParser {
 
     /// Whether a verified frame (or a checksum-correct frame of bad length) starts inside
     /// `buf[from..to]`. `None`: cannot tell yet (more input needed).
-    fn verified_frame_inside(&self, from: usize, to: usize) -> Option<bool> {
+    fn verified_frame_inside(&self, from: usize, to: usize) -> Option<Option<usize>> {
         let mut i = from;
         while i < to {
             let Some(k) = find_start(&self.buf[i..to]) else {
-                return Some(false);
+                return Some(None);
             };
             i += k;
             match frame::examine(&self.buf[i..]) {
-                Candidate::Valid { .. } | Candidate::BadLength { .. } => return Some(true),
+                Candidate::Valid { .. } | Candidate::BadLength { .. } => return Some(Some(i)),
                 Candidate::NeedMore { .. } if !self.final_ => return None,
                 _ => {}
             }
             i += 1;
         }
-        Some(false)
+        Some(None)
     }
 
     fn step(&mut self) -> Step {
@@ -451,8 +452,8 @@ impl FrameParser {
                     self.pending = Some(Pending {
                         start: self.abs(self.pos),
                         end: self.abs(self.pos) + avail as u64,
-                        hdr,
-                        kind: PendingKind::EndOfStream { announced: needed },
+                        hdr: Some(hdr),
+                        kind: PendingKind::Cut { announced: needed },
                     });
                     self.absorb(1);
                 } else {
@@ -477,7 +478,7 @@ impl FrameParser {
                     self.pending = Some(Pending {
                         start,
                         end: start + len as u64,
-                        hdr,
+                        hdr: Some(hdr),
                         kind: PendingKind::Crc { got, expected },
                     });
                 }
@@ -510,11 +511,29 @@ impl FrameParser {
                 }
                 match self.verified_frame_inside(self.pos + 1, self.pos + len) {
                     None => Step::NeedMore,
-                    Some(true) => {
+                    Some(Some(inner)) => {
+                        // A verified frame starts inside. Before the candidate's header was
+                        // complete: a frame cut short (its message id was read from the next
+                        // frame's bytes). After: a false start marker.
+                        let header_len = if self.buf[self.pos] == STX_V1 {
+                            frame::HEADER_LEN_V1
+                        } else {
+                            frame::HEADER_LEN_V2
+                        };
+                        if inner - self.pos < header_len {
+                            self.close_junk();
+                            let start = self.abs(self.pos);
+                            self.pending = Some(Pending {
+                                start,
+                                end: self.abs(inner),
+                                hdr: None,
+                                kind: PendingKind::Cut { announced: len },
+                            });
+                        }
                         self.absorb(1);
                         Step::Continue
                     }
-                    Some(false) => {
+                    Some(None) => {
                         self.accept(len, FrameCheck::UnknownMsgId);
                         Step::Continue
                     }

@@ -202,12 +202,12 @@ impl<R: Read> TlogReader<R> {
             Candidate::Unknown { len } if !strict => {
                 let next = i + TIMESTAMP_LEN + len;
                 let at_eof = self.eof && next == self.buf.len();
-                let followed = self.buf.get(next + TIMESTAMP_LEN..).is_some_and(|n| {
-                    matches!(
-                        n.first().map(|_| frame::examine(n)),
-                        Some(Candidate::Valid { .. }) | Some(Candidate::Unknown { .. })
-                    ) || (self.eof && matches!(frame::examine(n), Candidate::NeedMore { .. }))
-                });
+                // Junk easily looks like a frame of an unknown id: accept one only when a
+                // verified record follows it.
+                let followed = self
+                    .buf
+                    .get(next + TIMESTAMP_LEN..)
+                    .is_some_and(|n| matches!(frame::examine(n), Candidate::Valid { .. }));
                 (at_eof || followed).then_some((len, FrameCheck::UnknownMsgId))
             }
             _ => None,
