@@ -33,7 +33,7 @@ unit:
   spring:
     # ASSUMED: stainless spring wire AISI 302 (the bearings and axles are stainless steel, paper
     # 4.1); E = 193 GPa (Shigley's Mechanical Engineering Design, Table 10-5).
-    youngs_modulus_pa: 1.93e11
+    youngs_modulus_pa: 1.93e+11
     # ASSUMED: d = 0.3 mm, D_m = 3.5 mm (coil over a 3 mm axle boss; spring index 11.7, within
     # the usual 4..12), N = 9 coils. Eq. (18): k1 = E d^4 / (64 D_m N) = 7.75e-4 N m/rad per
     # spring; the 90 deg pre-strain then gives 1.2 N mm per spring and a bending stress of about
