@@ -201,6 +201,7 @@ fn gen_struct(out: &mut String, spec: &MsgSpec, type_name: &str, definition: &st
         out,
         "    #[derive(Debug, Clone, PartialEq, ::serde::Serialize, ::serde::Deserialize)]"
     );
+    let _ = writeln!(out, "    #[serde(default)]");
     let _ = writeln!(out, "    pub struct {name} {{");
     let mut fields = spec.fields.clone();
     if fields.is_empty() {
@@ -221,13 +222,6 @@ fn gen_struct(out: &mut String, spec: &MsgSpec, type_name: &str, definition: &st
             f.doc.clone()
         };
         doc_lines(out, "        ", &d);
-        let is_bytes = matches!(
-            f.base,
-            BaseType::Primitive(Primitive::Uint8 | Primitive::Byte | Primitive::Char)
-        ) && matches!(f.arity, Arity::Unbounded | Arity::Bounded(_));
-        if is_bytes {
-            let _ = writeln!(out, "        #[serde(with = \"::serde_bytes\")]");
-        }
         let _ = writeln!(
             out,
             "        pub {}: {},",

@@ -70,7 +70,9 @@ pub trait RosMessage: serde::Serialize + serde::de::DeserializeOwned + Clone + D
         dds_type_name(Self::TYPE_NAME)
     }
 
-    /// Serializes to CDR: the `CDR_LE` encapsulation header, then the body.
+    /// Serializes to CDR: the `CDR_LE` encapsulation header, then the body. Alignment padding is
+    /// zero (Fast CDR leaves it uninitialized, so rclpy's bytes can differ from ours there, and
+    /// only there).
     fn to_cdr(&self) -> Result<Vec<u8>, CdrError> {
         let mut out = Vec::with_capacity(64);
         out.extend_from_slice(&CDR_LE_HEADER);

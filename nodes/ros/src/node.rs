@@ -364,6 +364,11 @@ impl RosNode {
         &self.context
     }
 
+    /// The ros2-client node (shared), e.g. for `Publisher::wait_for_subscription`.
+    pub fn node(&self) -> &Node {
+        &self.node
+    }
+
     /// The ros2-client node.
     pub fn inner(&mut self) -> &mut Node {
         &mut self.node
