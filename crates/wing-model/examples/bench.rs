@@ -8,7 +8,7 @@
 
 use std::time::Instant;
 
-use morphwing_wing::{simulate, Model, SimOptions, WingParams};
+use morphwing_wing::{Model, SimOptions, WingParams, simulate};
 
 fn main() -> anyhow::Result<()> {
     let mut args = std::env::args().skip(1);
@@ -40,6 +40,20 @@ fn main() -> anyhow::Result<()> {
             }),
         );
     }
+    // cost of one Deployment::sample_into (what a node sampling at >= 500 Hz pays)
+    let d = simulate(&params, Model::Coupled, units, SimOptions { lock: true })?;
+    let mut snap = d.sample(0.0);
+    let end = d.output_end_s();
+    let reps = 200_000;
+    let t0 = Instant::now();
+    let mut acc = 0.0;
+    for k in 0..reps {
+        d.sample_into(end * (k % 1000) as f64 / 1000.0, &mut snap);
+        acc += snap.semi_span_m;
+    }
+    let per = t0.elapsed().as_secs_f64() / reps as f64;
+    out.insert("sample_coupled_s".into(), serde_json::json!(per));
+    out.insert("checksum".into(), serde_json::json!(acc));
     println!("{}", serde_json::Value::Object(out));
     Ok(())
 }

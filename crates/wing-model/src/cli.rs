@@ -9,7 +9,7 @@ use crate::error::WingError;
 use crate::model::Model;
 use crate::output;
 use crate::params::WingParams;
-use crate::sim::{simulate_with_progress, SimOptions};
+use crate::sim::{SimOptions, simulate_with_progress};
 
 /// Arguments of `morphwing sim deploy`.
 #[derive(Debug, Clone, PartialEq, clap::Args)]
@@ -49,9 +49,13 @@ pub fn run_deploy(args: &DeployArgs, stdout: &mut dyn Write) -> Result<(), WingE
         None => WingParams::default(),
     };
     if args.units == 0 {
-        return Err(WingError::InvalidRequest { field: "--units", message: "must be at least 1, got 0".into() });
+        return Err(WingError::InvalidRequest {
+            field: "--units",
+            message: "must be at least 1, got 0".into(),
+        });
     }
-    let bar = indicatif::ProgressBar::with_draw_target(None, indicatif::ProgressDrawTarget::stderr());
+    let bar =
+        indicatif::ProgressBar::with_draw_target(None, indicatif::ProgressDrawTarget::stderr());
     bar.set_style(
         indicatif::ProgressStyle::with_template("{spinner} simulating {msg}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
@@ -59,7 +63,7 @@ pub fn run_deploy(args: &DeployArgs, stdout: &mut dyn Write) -> Result<(), WingE
     let mut calls = 0u64;
     let mut progress = |t: f64| {
         calls += 1;
-        if calls % 512 == 0 {
+        if calls.is_multiple_of(512) {
             bar.set_message(format!("t = {t:.4} s"));
             bar.tick();
         }
@@ -68,7 +72,9 @@ pub fn run_deploy(args: &DeployArgs, stdout: &mut dyn Write) -> Result<(), WingE
         &params,
         args.model,
         args.units,
-        SimOptions { lock: !args.no_lock },
+        SimOptions {
+            lock: !args.no_lock,
+        },
         &mut progress,
     )?;
     bar.finish_and_clear();
@@ -84,7 +90,10 @@ pub fn run_deploy(args: &DeployArgs, stdout: &mut dyn Write) -> Result<(), WingE
     } else {
         output::write_table(&dep, stdout)?;
     }
-    stdout.flush().map_err(|e| WingError::Output { target: "stdout".into(), message: e.to_string() })?;
+    stdout.flush().map_err(|e| WingError::Output {
+        target: "stdout".into(),
+        message: e.to_string(),
+    })?;
     if let Some(path) = &args.csv {
         output::write_csv_file(&dep, path)?;
         info!(path = %path.display(), "CSV written");

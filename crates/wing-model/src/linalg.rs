@@ -5,7 +5,13 @@
 /// positive definite matrix `a` selected by `idx`; `work` must hold idx.len()^2 values.
 /// On return `b` (length idx.len()) holds x. Returns false if the sub-matrix is not positive
 /// definite.
-pub(crate) fn chol_solve_sub(a: &[f64], n: usize, idx: &[usize], b: &mut [f64], work: &mut [f64]) -> bool {
+pub(crate) fn chol_solve_sub(
+    a: &[f64],
+    n: usize,
+    idx: &[usize],
+    b: &mut [f64],
+    work: &mut [f64],
+) -> bool {
     let m = idx.len();
     let l = &mut work[..m * m];
     for (r, &i) in idx.iter().enumerate() {
@@ -18,7 +24,7 @@ pub(crate) fn chol_solve_sub(a: &[f64], n: usize, idx: &[usize], b: &mut [f64], 
         for k in 0..j {
             d -= l[j * m + k] * l[j * m + k];
         }
-        if !(d > 0.0) || !d.is_finite() {
+        if d.is_nan() || d <= 0.0 || !d.is_finite() {
             return false;
         }
         let d = d.sqrt();
@@ -55,7 +61,10 @@ pub(crate) fn chol_solve_sub(a: &[f64], n: usize, idx: &[usize], b: &mut [f64], 
 /// terminate within its iteration limit.
 pub(crate) fn lcp_spd(a: &[f64], q: &[f64]) -> Option<Vec<f64>> {
     let m = q.len();
-    let scale = q.iter().fold(0.0_f64, |acc, v| acc.max(v.abs())).max(1e-300);
+    let scale = q
+        .iter()
+        .fold(0.0_f64, |acc, v| acc.max(v.abs()))
+        .max(1e-300);
     let tol = 1e-12 * scale;
     let mut basis = vec![false; m];
     let mut z = vec![0.0; m];
@@ -111,8 +120,12 @@ mod tests {
         assert!((b[0] - 2.0).abs() < 1e-15 && (b[1] - 1.0).abs() < 1e-15);
         let mut b = [1.0, 2.0, 3.0];
         assert!(chol_solve_sub(&a, 3, &[0, 1, 2], &mut b, &mut w));
-        let r: Vec<f64> = (0..3).map(|i| (0..3).map(|j| a[i * 3 + j] * b[j]).sum()).collect();
-        assert!((r[0] - 1.0).abs() < 1e-14 && (r[1] - 2.0).abs() < 1e-14 && (r[2] - 3.0).abs() < 1e-14);
+        let r: Vec<f64> = (0..3)
+            .map(|i| (0..3).map(|j| a[i * 3 + j] * b[j]).sum())
+            .collect();
+        assert!(
+            (r[0] - 1.0).abs() < 1e-14 && (r[1] - 2.0).abs() < 1e-14 && (r[2] - 3.0).abs() < 1e-14
+        );
         let not_pd = [1.0, 2.0, 2.0, 1.0];
         let mut b = [1.0, 1.0];
         assert!(!chol_solve_sub(&not_pd, 2, &[0, 1], &mut b, &mut w));
@@ -123,15 +136,26 @@ mod tests {
         // brute force over all 2^m complementary bases for a few SPD matrices
         let mats: [(&[f64], &[f64]); 3] = [
             (&[2.0, 1.0, 1.0, 2.0], &[-1.0, 1.0]),
-            (&[3.0, -1.0, 0.5, -1.0, 2.0, -0.3, 0.5, -0.3, 1.5], &[-1.0, -2.0, 0.5]),
-            (&[3.0, -1.0, 0.5, -1.0, 2.0, -0.3, 0.5, -0.3, 1.5], &[1.0, 2.0, 0.5]),
+            (
+                &[3.0, -1.0, 0.5, -1.0, 2.0, -0.3, 0.5, -0.3, 1.5],
+                &[-1.0, -2.0, 0.5],
+            ),
+            (
+                &[3.0, -1.0, 0.5, -1.0, 2.0, -0.3, 0.5, -0.3, 1.5],
+                &[1.0, 2.0, 0.5],
+            ),
         ];
         for (a, q) in mats {
             let m = q.len();
             let z = lcp_spd(a, q).unwrap();
-            let w: Vec<f64> = (0..m).map(|i| q[i] + (0..m).map(|j| a[i * m + j] * z[j]).sum::<f64>()).collect();
+            let w: Vec<f64> = (0..m)
+                .map(|i| q[i] + (0..m).map(|j| a[i * m + j] * z[j]).sum::<f64>())
+                .collect();
             for i in 0..m {
-                assert!(z[i] >= 0.0 && w[i] >= -1e-12 && (z[i] * w[i]).abs() < 1e-12, "{z:?} {w:?}");
+                assert!(
+                    z[i] >= 0.0 && w[i] >= -1e-12 && (z[i] * w[i]).abs() < 1e-12,
+                    "{z:?} {w:?}"
+                );
             }
         }
     }

@@ -51,17 +51,27 @@ impl LinearChain {
     pub fn modes(&self) -> Result<Modes, WingError> {
         let n = self.dof();
         if self.mass.ncols() != n || self.stiffness.shape() != (n, n) {
-            return Err(WingError::InvalidRequest { field: "chain", message: "M and K must be square and of the same size".into() });
+            return Err(WingError::InvalidRequest {
+                field: "chain",
+                message: "M and K must be square and of the same size".into(),
+            });
         }
-        let chol = self.mass.clone().cholesky().ok_or_else(|| WingError::InvalidRequest {
-            field: "chain.mass",
-            message: "mass matrix is not positive definite".into(),
-        })?;
+        let chol = self
+            .mass
+            .clone()
+            .cholesky()
+            .ok_or_else(|| WingError::InvalidRequest {
+                field: "chain.mass",
+                message: "mass matrix is not positive definite".into(),
+            })?;
         let l = chol.l();
-        let linv = l.clone().try_inverse().ok_or_else(|| WingError::InvalidRequest {
-            field: "chain.mass",
-            message: "mass matrix is singular".into(),
-        })?;
+        let linv = l
+            .clone()
+            .try_inverse()
+            .ok_or_else(|| WingError::InvalidRequest {
+                field: "chain.mass",
+                message: "mass matrix is singular".into(),
+            })?;
         let a = &linv * &self.stiffness * linv.transpose();
         let a = (&a + a.transpose()) * 0.5;
         let eig = SymmetricEigen::new(a);
@@ -72,10 +82,12 @@ impl LinearChain {
         let lt_inv = linv.transpose();
         for (k, &i) in order.iter().enumerate() {
             let lam = eig.eigenvalues[i];
-            if !(lam > 0.0) {
+            if lam.is_nan() || lam <= 0.0 {
                 return Err(WingError::InvalidRequest {
                     field: "chain.stiffness",
-                    message: format!("stiffness matrix is not positive definite (eigenvalue {lam})"),
+                    message: format!(
+                        "stiffness matrix is not positive definite (eigenvalue {lam})"
+                    ),
                 });
             }
             omegas[k] = lam.sqrt();
@@ -167,10 +179,11 @@ pub fn paper_chain_free_times(n: usize, single_unit_time_s: f64) -> Result<Vec<f
     let resp = chain.free_response(&vec![-1.0; n], &vec![0.0; n])?;
     (0..n)
         .map(|i| {
-            resp.first_zero(i, 100.0 * single_unit_time_s * n as f64).ok_or_else(|| WingError::InvalidRequest {
-                field: "chain",
-                message: format!("slider {} never reaches equilibrium", i + 1),
-            })
+            resp.first_zero(i, 100.0 * single_unit_time_s * n as f64)
+                .ok_or_else(|| WingError::InvalidRequest {
+                    field: "chain",
+                    message: format!("slider {} never reaches equilibrium", i + 1),
+                })
         })
         .collect()
 }

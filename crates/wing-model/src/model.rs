@@ -392,7 +392,9 @@ impl Dynamics {
     /// Potential energy, J.
     pub fn potential(&self, q: &[f64]) -> f64 {
         match self {
-            Dynamics::PaperChain(m) => 0.5 * m.stiffness_n_per_m * q.iter().map(|x| x * x).sum::<f64>(),
+            Dynamics::PaperChain(m) => {
+                0.5 * m.stiffness_n_per_m * q.iter().map(|x| x * x).sum::<f64>()
+            }
             Dynamics::Nonlinear(m) => m.k * q.iter().map(|x| x * x).sum::<f64>(),
             Dynamics::Coupled(m) => m.k * q.iter().map(|x| x * x).sum::<f64>(),
         }
@@ -481,12 +483,17 @@ mod tests {
         let p = WingParams::default();
         for n in [1, 2, 5] {
             let dynm = Dynamics::new(&p, Model::Coupled, n);
-            let Dynamics::Coupled(m) = &dynm else { unreachable!() };
+            let Dynamics::Coupled(m) = &dynm else {
+                unreachable!()
+            };
             let (q, v) = sample_state(n);
             let mut ws = Workspace::new(n);
             let t1 = dynm.kinetic(&q, &v, &mut ws);
             let t2 = body_kinetic(m, &q, &v);
-            assert!((t1 - t2).abs() < 1e-14 * t2.abs().max(1e-30), "n={n}: {t1} vs {t2}");
+            assert!(
+                (t1 - t2).abs() < 1e-14 * t2.abs().max(1e-30),
+                "n={n}: {t1} vs {t2}"
+            );
         }
     }
 
@@ -524,7 +531,8 @@ mod tests {
                     let mut qm = q.clone();
                     qp[k] += h;
                     qm[k] -= h;
-                    let dt = (d.kinetic(&qp, &v, &mut ws) - d.kinetic(&qm, &v, &mut ws)) / (2.0 * h);
+                    let dt =
+                        (d.kinetic(&qp, &v, &mut ws) - d.kinetic(&qm, &v, &mut ws)) / (2.0 * h);
                     let dv = (d.potential(&qp) - d.potential(&qm)) / (2.0 * h);
                     // (dM/dt v)_k
                     let mut mdot_v = 0.0;

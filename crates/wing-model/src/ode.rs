@@ -191,16 +191,17 @@ impl Dopri5 {
         let sc: Vec<f64> = self.y.iter().map(|&v| self.scale(v, v)).collect();
         let d0 = Self::rms(self.y.iter().zip(&sc).map(|(y, s)| y / s), n);
         let d1 = Self::rms(self.k[0].iter().zip(&sc).map(|(y, s)| y / s), n);
-        let h0 = if d0 < 1e-5 || d1 < 1e-5 { 1e-6 } else { 0.01 * d0 / d1 };
+        let h0 = if d0 < 1e-5 || d1 < 1e-5 {
+            1e-6
+        } else {
+            0.01 * d0 / d1
+        };
         for i in 0..n {
             self.ytmp[i] = self.y[i] + h0 * self.k[0][i];
         }
         f(self.t + h0, &self.ytmp, &mut self.k[1]);
         self.nfev += 1;
-        let d2 = Self::rms(
-            (0..n).map(|i| (self.k[1][i] - self.k[0][i]) / sc[i]),
-            n,
-        ) / h0;
+        let d2 = Self::rms((0..n).map(|i| (self.k[1][i] - self.k[0][i]) / sc[i]), n) / h0;
         let h1 = if d1 <= 1e-15 && d2 <= 1e-15 {
             (h0 * 1e-3).max(1e-6)
         } else {
@@ -233,21 +234,21 @@ impl Dopri5 {
         }
         f(t + C5 * h, yt, k5);
         for i in 0..n {
-            yt[i] = y[i]
-                + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+            yt[i] =
+                y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
         }
         f(t + h, yt, k6);
         let yn = &mut self.ynew;
         for i in 0..n {
-            yn[i] = y[i]
-                + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
+            yn[i] =
+                y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
         }
         f(t + h, yn, k7);
         self.nfev += 6;
         let mut acc = 0.0;
         for i in 0..n {
-            let e = h
-                * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+            let e =
+                h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
             let sc = self.tol.atol + self.tol.rtol * y[i].abs().max(yn[i].abs());
             let r = e / sc;
             acc += r * r;
@@ -273,8 +274,8 @@ impl Dopri5 {
             c[n + i] = ydiff;
             c[2 * n + i] = bspl;
             c[3 * n + i] = ydiff - h * k7[i] - bspl;
-            c[4 * n + i] = h
-                * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
+            c[4 * n + i] =
+                h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
         }
     }
 
@@ -363,7 +364,11 @@ mod tests {
             dy[0] = y[1];
             dy[1] = -y[0];
         };
-        let tol = Tolerances { rtol, atol: rtol * 1e-2, max_step: 1.0 };
+        let tol = Tolerances {
+            rtol,
+            atol: rtol * 1e-2,
+            max_step: 1.0,
+        };
         let mut s = Dopri5::new(&mut f, 0.0, &[1.0, 0.0], tol).unwrap();
         let mut worst: f64 = 0.0;
         let mut out = [0.0; 2];
@@ -396,7 +401,11 @@ mod tests {
             dy[0] = y[1];
             dy[1] = -y[0];
         };
-        let tol = Tolerances { rtol: 1e-10, atol: 1e-12, max_step: 1.0 };
+        let tol = Tolerances {
+            rtol: 1e-10,
+            atol: 1e-12,
+            max_step: 1.0,
+        };
         let mut s = Dopri5::new(&mut f, 0.0, &[1.0, 0.0], tol).unwrap();
         s.step(&mut f, 10.0).unwrap();
         let mid = 0.5 * (s.t_old + s.t);

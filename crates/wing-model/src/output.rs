@@ -63,16 +63,26 @@ impl JsonSummary {
 
 /// Writes the JSON summary (one object, one line) followed by a newline.
 pub fn write_json(d: &Deployment, out: &mut dyn Write) -> Result<(), WingError> {
-    let err = |e: String| WingError::Output { target: "stdout".into(), message: e };
+    let err = |e: String| WingError::Output {
+        target: "stdout".into(),
+        message: e,
+    };
     serde_json::to_writer(&mut *out, &JsonSummary::new(d)).map_err(|e| err(e.to_string()))?;
     writeln!(out).map_err(|e| err(e.to_string()))
 }
 
 /// Writes a human-readable table of the results.
 pub fn write_table(d: &Deployment, out: &mut dyn Write) -> Result<(), WingError> {
-    let io = |e: std::io::Error| WingError::Output { target: "stdout".into(), message: e.to_string() };
+    let io = |e: std::io::Error| WingError::Output {
+        target: "stdout".into(),
+        message: e.to_string(),
+    };
     let n = d.n_units();
-    let what = if d.lock_enabled { "lock" } else { "first equilibrium" };
+    let what = if d.lock_enabled {
+        "lock"
+    } else {
+        "first equilibrium"
+    };
     writeln!(
         out,
         "model {}, {} unit{}, locks {} (snap-fit energy absorption {:.3} mJ)",
@@ -80,11 +90,21 @@ pub fn write_table(d: &Deployment, out: &mut dyn Write) -> Result<(), WingError>
         n,
         if n == 1 { "" } else { "s" },
         if d.lock_enabled { "on" } else { "off" },
-        d.units.first().map(|u| u.snap_fit_energy_j * 1e3).unwrap_or(0.0)
+        d.units
+            .first()
+            .map(|u| u.snap_fit_energy_j * 1e3)
+            .unwrap_or(0.0)
     )
     .map_err(io)?;
-    writeln!(out, "{:>6}  {:>16}  {:>12}  {:>16}", "unit", format!("{what} [s]"), "state", "lock KE [mJ]")
-        .map_err(io)?;
+    writeln!(
+        out,
+        "{:>6}  {:>16}  {:>12}  {:>16}",
+        "unit",
+        format!("{what} [s]"),
+        "state",
+        "lock KE [mJ]"
+    )
+    .map_err(io)?;
     for u in &d.units {
         let label = if u.index == 1 && n > 1 {
             format!("{} root", u.index)
@@ -93,9 +113,20 @@ pub fn write_table(d: &Deployment, out: &mut dyn Write) -> Result<(), WingError>
         } else {
             u.index.to_string()
         };
-        let t = u.lock_time_s.map(|t| format!("{t:.6}")).unwrap_or_else(|| "never".into());
-        let e = u.lock_kinetic_energy_j.map(|e| format!("{:.4}", e * 1e3)).unwrap_or_else(|| "-".into());
-        writeln!(out, "{label:>6}  {t:>16}  {:>12}  {e:>16}", u.lock_state.as_str()).map_err(io)?;
+        let t = u
+            .lock_time_s
+            .map(|t| format!("{t:.6}"))
+            .unwrap_or_else(|| "never".into());
+        let e = u
+            .lock_kinetic_energy_j
+            .map(|e| format!("{:.4}", e * 1e3))
+            .unwrap_or_else(|| "-".into());
+        writeln!(
+            out,
+            "{label:>6}  {t:>16}  {:>12}  {e:>16}",
+            u.lock_state.as_str()
+        )
+        .map_err(io)?;
     }
     match d.fully_deployed_time_s {
         Some(t) => writeln!(out, "fully deployed after {t:.6} s").map_err(io)?,
@@ -119,12 +150,19 @@ pub fn write_table(d: &Deployment, out: &mut dyn Write) -> Result<(), WingError>
 /// span_ratio, extension_fraction`, then per unit i (1 = root) `theta_i_rad,
 /// theta_rate_i_rad_s, rib_spacing_i_m, lock_state_i` and, for `paper-chain`, `x_i_m`.
 pub fn write_csv(d: &Deployment, out: &mut dyn Write) -> Result<(), WingError> {
-    let io = |e: std::io::Error| WingError::Output { target: "CSV".into(), message: e.to_string() };
+    let io = |e: std::io::Error| WingError::Output {
+        target: "CSV".into(),
+        message: e.to_string(),
+    };
     let n = d.n_units();
     let chain = d.model == Model::PaperChain;
-    let mut header = String::from("t_s,phase,morphing_segment_length_m,semi_span_m,span_ratio,extension_fraction");
+    let mut header = String::from(
+        "t_s,phase,morphing_segment_length_m,semi_span_m,span_ratio,extension_fraction",
+    );
     for i in 1..=n {
-        header.push_str(&format!(",theta_{i}_rad,theta_rate_{i}_rad_s,rib_spacing_{i}_m,lock_state_{i}"));
+        header.push_str(&format!(
+            ",theta_{i}_rad,theta_rate_{i}_rad_s,rib_spacing_{i}_m,lock_state_{i}"
+        ));
         if chain {
             header.push_str(&format!(",x_{i}_m"));
         }
@@ -170,22 +208,35 @@ pub fn write_csv_file(d: &Deployment, path: &Path) -> Result<(), WingError> {
     })?;
     let mut w = std::io::BufWriter::new(file);
     write_csv(d, &mut w).map_err(|e| match e {
-        WingError::Output { message, .. } => WingError::Output { target: path.display().to_string(), message },
+        WingError::Output { message, .. } => WingError::Output {
+            target: path.display().to_string(),
+            message,
+        },
         other => other,
     })?;
-    w.flush().map_err(|source| WingError::Io { path: path.to_path_buf(), action: "cannot write CSV file", source })
+    w.flush().map_err(|source| WingError::Io {
+        path: path.to_path_buf(),
+        action: "cannot write CSV file",
+        source,
+    })
 }
 
 /// Draws angle (or, for `paper-chain`, displacement) against time for every unit, with the
 /// lock (or first-equilibrium) instants marked, like the paper's Figures 16-22; SVG.
 pub fn write_svg(d: &Deployment, path: &Path) -> Result<(), WingError> {
     let target = path.display().to_string();
-    let perr = |e: String| WingError::Output { target: target.clone(), message: e };
+    let perr = |e: String| WingError::Output {
+        target: target.clone(),
+        message: e,
+    };
     // plotters reports a missing directory only when it presents; check first for a clear error
-    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        if !parent.is_dir() {
-            return Err(perr(format!("directory {} does not exist", parent.display())));
-        }
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty())
+        && !parent.is_dir()
+    {
+        return Err(perr(format!(
+            "directory {} does not exist",
+            parent.display()
+        )));
     }
     let chain = d.model == Model::PaperChain;
     let n = d.n_units();
@@ -208,7 +259,9 @@ pub fn write_svg(d: &Deployment, path: &Path) -> Result<(), WingError> {
     let (mut y_min, mut y_max) = series
         .iter()
         .flatten()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &(_, y)| (a.min(y), b.max(y)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &(_, y)| {
+            (a.min(y), b.max(y))
+        });
     if !y_min.is_finite() || !y_max.is_finite() {
         (y_min, y_max) = (0.0, 1.0);
     }
@@ -221,7 +274,11 @@ pub fn write_svg(d: &Deployment, path: &Path) -> Result<(), WingError> {
         d.model,
         n,
         if n == 1 { "" } else { "s" },
-        if d.lock_enabled { "locks on" } else { "no locks (free system)" }
+        if d.lock_enabled {
+            "locks on"
+        } else {
+            "no locks (free system)"
+        }
     );
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
@@ -233,7 +290,11 @@ pub fn write_svg(d: &Deployment, path: &Path) -> Result<(), WingError> {
     chart
         .configure_mesh()
         .x_desc("time since release t [s]")
-        .y_desc(if chain { "displacement x [mm]" } else { "rod angle theta [deg]" })
+        .y_desc(if chain {
+            "displacement x [mm]"
+        } else {
+            "rod angle theta [deg]"
+        })
         .draw()
         .map_err(|e| perr(e.to_string()))?;
     for (i, pts) in series.iter().enumerate() {
@@ -249,13 +310,20 @@ pub fn write_svg(d: &Deployment, path: &Path) -> Result<(), WingError> {
             .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
             .map_err(|e| perr(e.to_string()))?
             .label(label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+            });
     }
     // lock / equilibrium instants
     let marks: Vec<(usize, f64, EventKind)> = d
         .events
         .iter()
-        .filter(|e| matches!(e.kind, EventKind::Locked | EventKind::LockFailed | EventKind::Equilibrium))
+        .filter(|e| {
+            matches!(
+                e.kind,
+                EventKind::Locked | EventKind::LockFailed | EventKind::Equilibrium
+            )
+        })
         .map(|e| (e.unit - 1, e.t_s, e.kind))
         .collect();
     for (i, t, kind) in marks {
@@ -277,7 +345,11 @@ pub fn write_svg(d: &Deployment, path: &Path) -> Result<(), WingError> {
             .map_err(|e| perr(e.to_string()))?;
         let dy = (y_hi - y_lo) * (0.05 + 0.045 * i as f64);
         chart
-            .draw_series(std::iter::once(Text::new(text, (t, y + dy), ("sans-serif", 13).into_font().color(&color))))
+            .draw_series(std::iter::once(Text::new(
+                text,
+                (t, y + dy),
+                ("sans-serif", 13).into_font().color(&color),
+            )))
             .map_err(|e| perr(e.to_string()))?;
     }
     chart

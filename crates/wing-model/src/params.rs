@@ -313,7 +313,10 @@ impl WingParams {
                 ),
             ));
         }
-        non_negative("geometry.fixed_inner_semi_span_m", g.fixed_inner_semi_span_m)?;
+        non_negative(
+            "geometry.fixed_inner_semi_span_m",
+            g.fixed_inner_semi_span_m,
+        )?;
         finite("geometry.release_angle_rad", g.release_angle_rad)?;
         if !(g.release_angle_rad > 0.0 && g.release_angle_rad <= FRAC_PI_2) {
             return Err(WingError::invalid(
@@ -360,7 +363,10 @@ impl WingParams {
         if sim.rtol > 1e-2 {
             return Err(WingError::invalid(
                 "simulation.rtol",
-                format!("must be at most 1e-2 for meaningful lock times, got {}", sim.rtol),
+                format!(
+                    "must be at most 1e-2 for meaningful lock times, got {}",
+                    sim.rtol
+                ),
             ));
         }
         if sim.rtol < 1e-14 {
@@ -406,7 +412,10 @@ fn finite(field: &str, v: f64) -> Result<(), WingError> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(WingError::invalid(field, format!("must be a finite number, got {v}")))
+        Err(WingError::invalid(
+            field,
+            format!("must be a finite number, got {v}"),
+        ))
     }
 }
 
@@ -456,7 +465,9 @@ fn strip_location(msg: &str) -> String {
 
 /// serde_yaml prefixes messages with the field path; the path is reported separately.
 fn strip_prefix_path(msg: &str, field: &str) -> String {
-    msg.strip_prefix(&format!("{field}: ")).unwrap_or(msg).to_string()
+    msg.strip_prefix(&format!("{field}: "))
+        .unwrap_or(msg)
+        .to_string()
 }
 
 /// Finds the 1-based line of a dotted field path (`unit.spring.wire_diameter_m`) in block-style
@@ -477,7 +488,9 @@ pub(crate) fn locate_field(text: &str, dotted: &str) -> Option<usize> {
             continue;
         }
         let indent = line.len() - line.trim_start().len();
-        let Some(colon) = line.find(':') else { continue };
+        let Some(colon) = line.find(':') else {
+            continue;
+        };
         let key = line[..colon].trim().trim_matches(['"', '\'']);
         if key.is_empty() || key.contains(' ') {
             continue;
@@ -555,28 +568,63 @@ mod tests {
         let p = WingParams::from_yaml_str("lock:\n  energy_absorption_j: 0.004\n").unwrap();
         assert_eq!(p.lock.energy_absorption_j, 0.004);
         assert_eq!(p.unit, UnitParams::default());
-        assert_eq!(WingParams::from_yaml_str("# nothing\n").unwrap(), WingParams::default());
+        assert_eq!(
+            WingParams::from_yaml_str("# nothing\n").unwrap(),
+            WingParams::default()
+        );
     }
 
     #[test]
     fn non_physical_values_are_rejected() {
         let cases = [
-            ("geometry:\n  release_angle_rad: 2.0\n", "geometry.release_angle_rad"),
-            ("geometry:\n  release_angle_rad: 0.0\n", "geometry.release_angle_rad"),
-            ("geometry:\n  rib_spacing_expanded_m: 0.05\n", "geometry.rib_spacing_expanded_m"),
-            ("unit:\n  moving_rib_mass_kg: 0\n", "unit.moving_rib_mass_kg"),
-            ("unit:\n  spring:\n    active_coils: 0\n", "unit.spring.active_coils"),
-            ("unit:\n  spring:\n    youngs_modulus_pa: .nan\n", "unit.spring.youngs_modulus_pa"),
-            ("unit:\n  crease:\n    length_m: -1\n", "unit.crease.length_m"),
-            ("lock:\n  energy_absorption_j: -1\n", "lock.energy_absorption_j"),
-            ("paper_chain:\n  single_unit_time_s: 0\n", "paper_chain.single_unit_time_s"),
-            ("paper_chain:\n  equivalent_mass_kg: -2\n", "paper_chain.equivalent_mass_kg"),
+            (
+                "geometry:\n  release_angle_rad: 2.0\n",
+                "geometry.release_angle_rad",
+            ),
+            (
+                "geometry:\n  release_angle_rad: 0.0\n",
+                "geometry.release_angle_rad",
+            ),
+            (
+                "geometry:\n  rib_spacing_expanded_m: 0.05\n",
+                "geometry.rib_spacing_expanded_m",
+            ),
+            (
+                "unit:\n  moving_rib_mass_kg: 0\n",
+                "unit.moving_rib_mass_kg",
+            ),
+            (
+                "unit:\n  spring:\n    active_coils: 0\n",
+                "unit.spring.active_coils",
+            ),
+            (
+                "unit:\n  spring:\n    youngs_modulus_pa: .nan\n",
+                "unit.spring.youngs_modulus_pa",
+            ),
+            (
+                "unit:\n  crease:\n    length_m: -1\n",
+                "unit.crease.length_m",
+            ),
+            (
+                "lock:\n  energy_absorption_j: -1\n",
+                "lock.energy_absorption_j",
+            ),
+            (
+                "paper_chain:\n  single_unit_time_s: 0\n",
+                "paper_chain.single_unit_time_s",
+            ),
+            (
+                "paper_chain:\n  equivalent_mass_kg: -2\n",
+                "paper_chain.equivalent_mass_kg",
+            ),
             ("simulation:\n  rtol: 0.5\n", "simulation.rtol"),
         ];
         for (text, field) in cases {
             let err = WingParams::from_yaml_str(text).unwrap_err();
             match &err {
-                WingError::InvalidParameter { field: f, location, .. } => {
+                WingError::InvalidParameter {
+                    field: f, location, ..
+                } => {
                     assert_eq!(f, field, "{text}");
                     assert!(location.line.is_some(), "{err}");
                 }

@@ -231,7 +231,11 @@ impl Trajectory {
         }
         let k = self.t0.partition_point(|&s| s <= t).saturating_sub(1);
         let (a, b) = (self.t0[k], self.t1[k]);
-        let s = if b > a { ((t - a) / (b - a)).clamp(0.0, 1.0) } else { 1.0 };
+        let s = if b > a {
+            ((t - a) / (b - a)).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
         let n = self.dim;
         let c = &self.coeffs[k * 5 * n..(k + 1) * 5 * n];
         let s1 = 1.0 - s;
@@ -240,7 +244,11 @@ impl Trajectory {
 
     fn dissipated_at(&self, t: f64) -> f64 {
         let k = self.dissipated.partition_point(|&(s, _)| s <= t);
-        if k == 0 { 0.0 } else { self.dissipated[k - 1].1 }
+        if k == 0 {
+            0.0
+        } else {
+            self.dissipated[k - 1].1
+        }
     }
 }
 
@@ -305,9 +313,18 @@ pub fn simulate_with_progress(
     let dynamics = Dynamics::new(params, model, units);
     let mut engine = Engine::new(params, &dynamics, model, options.lock);
     engine.run(progress)?;
-    let Engine { results, events, traj, stats, .. } = engine;
+    let Engine {
+        results,
+        events,
+        traj,
+        stats,
+        ..
+    } = engine;
     let fully = if results.iter().all(|u| u.lock_time_s.is_some()) {
-        results.iter().filter_map(|u| u.lock_time_s).reduce(f64::max)
+        results
+            .iter()
+            .filter_map(|u| u.lock_time_s)
+            .reduce(f64::max)
     } else {
         None
     };
@@ -344,7 +361,15 @@ struct Engine<'a> {
 }
 
 /// Right-hand side with the DOFs not in `free` frozen.
-fn rhs(d: &Dynamics, n: usize, free: &[usize], y: &[f64], dy: &mut [f64], ws: &mut Workspace, acc: &mut [f64]) {
+fn rhs(
+    d: &Dynamics,
+    n: usize,
+    free: &[usize],
+    y: &[f64],
+    dy: &mut [f64],
+    ws: &mut Workspace,
+    acc: &mut [f64],
+) {
     let (q, v) = y.split_at(n);
     if !d.accelerations(q, v, free, acc, ws) {
         dy.iter_mut().for_each(|x| *x = f64::NAN);
@@ -400,22 +425,34 @@ impl<'a> Engine<'a> {
     }
 
     fn free(&self) -> Vec<usize> {
-        (0..self.n).filter(|&i| self.status[i] == Status::Free).collect()
+        (0..self.n)
+            .filter(|&i| self.status[i] == Status::Free)
+            .collect()
     }
 
     fn not_locked(&self) -> Vec<usize> {
-        (0..self.n).filter(|&i| self.status[i] != Status::Locked).collect()
+        (0..self.n)
+            .filter(|&i| self.status[i] != Status::Locked)
+            .collect()
     }
 
     fn integration_error(&self, t: f64, e: StepError) -> WingError {
-        WingError::Integration { t_s: t, model: self.model.to_string(), message: e.to_string() }
+        WingError::Integration {
+            t_s: t,
+            model: self.model.to_string(),
+            message: e.to_string(),
+        }
     }
 
     fn finished(&self, t: f64) -> bool {
         if self.lock {
             self.status.iter().all(|s| *s == Status::Locked)
         } else {
-            let last = self.results.iter().filter_map(|r| r.lock_time_s).reduce(f64::max);
+            let last = self
+                .results
+                .iter()
+                .filter_map(|r| r.lock_time_s)
+                .reduce(f64::max);
             self.crossed.iter().all(|c| *c)
                 && last.is_some_and(|l| t >= l + self.p.simulation.free_run_tail_s)
         }
@@ -424,7 +461,11 @@ impl<'a> Engine<'a> {
     fn run(&mut self, progress: &mut dyn FnMut(f64)) -> Result<(), WingError> {
         let n = self.n;
         let sim = &self.p.simulation;
-        let tol = Tolerances { rtol: sim.rtol, atol: sim.atol, max_step: sim.max_step_s };
+        let tol = Tolerances {
+            rtol: sim.rtol,
+            atol: sim.atol,
+            max_step: sim.max_step_s,
+        };
         let max_time = sim.max_time_s;
         let mut y = self.traj.y_start.clone();
         let mut t = 0.0;
@@ -433,22 +474,32 @@ impl<'a> Engine<'a> {
         let mut ws = Workspace::new(n);
         let d = self.d;
         let mut free = self.free();
-        let mut f = |_t: f64, yy: &[f64], dy: &mut [f64]| rhs(d, n, &free, yy, dy, &mut ws, &mut acc);
-        let mut stepper = Dopri5::new(&mut f, t, &y, tol).map_err(|e| self.integration_error(t, e))?;
+        let mut f =
+            |_t: f64, yy: &[f64], dy: &mut [f64]| rhs(d, n, &free, yy, dy, &mut ws, &mut acc);
+        let mut stepper =
+            Dopri5::new(&mut f, t, &y, tol).map_err(|e| self.integration_error(t, e))?;
         let mut same_time_events = 0usize;
         let mut last_event_t = f64::NEG_INFINITY;
         while !self.finished(t) && t < max_time {
             let mut t_limit = max_time;
             if !self.lock && self.crossed.iter().all(|c| *c) {
-                let last = self.results.iter().filter_map(|r| r.lock_time_s).fold(0.0, f64::max);
+                let last = self
+                    .results
+                    .iter()
+                    .filter_map(|r| r.lock_time_s)
+                    .fold(0.0, f64::max);
                 t_limit = t_limit.min(last + self.p.simulation.free_run_tail_s);
             }
             if t_limit <= t {
                 break;
             }
             {
-                let mut f = |_t: f64, yy: &[f64], dy: &mut [f64]| rhs(d, n, &free, yy, dy, &mut ws, &mut acc);
-                stepper.step(&mut f, t_limit).map_err(|e| self.integration_error(t, e))?;
+                let mut f = |_t: f64, yy: &[f64], dy: &mut [f64]| {
+                    rhs(d, n, &free, yy, dy, &mut ws, &mut acc)
+                };
+                stepper
+                    .step(&mut f, t_limit)
+                    .map_err(|e| self.integration_error(t, e))?;
             }
             let found = self.find_event(&stepper);
             match found {
@@ -458,7 +509,9 @@ impl<'a> Engine<'a> {
                     y.copy_from_slice(&stepper.y);
                 }
                 Some((t_ev, _)) => {
-                    let mut f = |_t: f64, yy: &[f64], dy: &mut [f64]| rhs(d, n, &free, yy, dy, &mut ws, &mut acc);
+                    let mut f = |_t: f64, yy: &[f64], dy: &mut [f64]| {
+                        rhs(d, n, &free, yy, dy, &mut ws, &mut acc)
+                    };
                     let t_star = self.refine_event(&mut stepper, &mut f, t_ev, found.map(|x| x.1));
                     self.traj.push(&stepper);
                     t = t_star;
@@ -481,15 +534,22 @@ impl<'a> Engine<'a> {
                     last_event_t = t;
                     self.apply_events(t, &mut y, &evs);
                     free = self.free();
-                    let mut f = |_t: f64, yy: &[f64], dy: &mut [f64]| rhs(d, n, &free, yy, dy, &mut ws, &mut acc);
+                    let mut f = |_t: f64, yy: &[f64], dy: &mut [f64]| {
+                        rhs(d, n, &free, yy, dy, &mut ws, &mut acc)
+                    };
                     let hint = stepper.h_next.max(stepper.h_last);
-                    stepper.reset(&mut f, t, &y, Some(hint)).map_err(|e| self.integration_error(t, e))?;
+                    stepper
+                        .reset(&mut f, t, &y, Some(hint))
+                        .map_err(|e| self.integration_error(t, e))?;
                 }
             }
             progress(t);
         }
         if !self.finished(t) {
-            let missing: Vec<usize> = (0..n).filter(|&i| self.results[i].lock_time_s.is_none()).map(|i| i + 1).collect();
+            let missing: Vec<usize> = (0..n)
+                .filter(|&i| self.results[i].lock_time_s.is_none())
+                .map(|i| i + 1)
+                .collect();
             warn!(model = %self.model, t_s = t, ?missing, "deployment did not complete within simulation.max_time_s");
         }
         coalesce_events(&mut self.events);
@@ -544,10 +604,10 @@ impl<'a> Engine<'a> {
             if need && s.y_old[i] > 0.0 && s.y[i] <= 0.0 {
                 cands.push(Ev::Cross(i));
             }
-            if let Some(stop) = self.stop {
-                if s.y[i] - stop > 1e-12 {
-                    cands.push(Ev::Contact(i));
-                }
+            if let Some(stop) = self.stop
+                && s.y[i] - stop > 1e-12
+            {
+                cands.push(Ev::Contact(i));
             }
         }
         if self.status.contains(&Status::Held) {
@@ -675,10 +735,11 @@ impl<'a> Engine<'a> {
             if need && y[i] <= 1e-12 * scale_q {
                 evs.push(Ev::Cross(i));
             }
-            if let Some(stop) = self.stop {
-                if y[i] - stop >= -1e-12 && y[n + i] >= 0.0 {
-                    evs.push(Ev::Contact(i));
-                }
+            if let Some(stop) = self.stop
+                && y[i] - stop >= -1e-12
+                && y[n + i] >= 0.0
+            {
+                evs.push(Ev::Contact(i));
             }
         }
         if self.status.contains(&Status::Held) {
@@ -708,7 +769,9 @@ impl<'a> Engine<'a> {
         let t_before = self.kinetic(y);
         let (q, v) = y.split_at_mut(n);
         self.d.mass_matrix(q, &mut self.ws.mass);
-        let others: Vec<usize> = (0..n).filter(|&k| k != i && self.status[k] == Status::Free).collect();
+        let others: Vec<usize> = (0..n)
+            .filter(|&k| k != i && self.status[k] == Status::Free)
+            .collect();
         let mut rhs: Vec<f64> = others
             .iter()
             .map(|&r| (0..n).map(|k| self.ws.mass[r * n + k] * v[k]).sum())
@@ -733,7 +796,12 @@ impl<'a> Engine<'a> {
 
     fn push_event(&mut self, t: f64, unit: usize, kind: EventKind, energy_j: f64) {
         tracing::trace!(t_s = t, unit = unit + 1, ?kind, energy_j, status = ?self.status, "raw event");
-        self.events.push(DeploymentEvent { t_s: t, unit: unit + 1, kind, energy_j });
+        self.events.push(DeploymentEvent {
+            t_s: t,
+            unit: unit + 1,
+            kind,
+            energy_j,
+        });
     }
 
     fn apply_events(&mut self, t: f64, y: &mut [f64], evs: &[Ev]) {
@@ -759,7 +827,11 @@ impl<'a> Engine<'a> {
                         r.lock_time_s = Some(t);
                         r.lock_state = state;
                         r.lock_kinetic_energy_j = Some(e);
-                        let kind = if state == LockState::Locked { EventKind::Locked } else { EventKind::LockFailed };
+                        let kind = if state == LockState::Locked {
+                            EventKind::Locked
+                        } else {
+                            EventKind::LockFailed
+                        };
                         self.push_event(t, i, kind, e);
                     } else {
                         let mut probe = y.to_vec();
@@ -838,7 +910,10 @@ impl<'a> Engine<'a> {
         cols_for
             .iter()
             .map(|&p| {
-                let mut b: Vec<f64> = fset.iter().map(|&k| if k == p { 1.0 } else { 0.0 }).collect();
+                let mut b: Vec<f64> = fset
+                    .iter()
+                    .map(|&k| if k == p { 1.0 } else { 0.0 })
+                    .collect();
                 let mut col = vec![0.0; n];
                 if chol_solve_sub(&self.ws.mass, n, fset, &mut b, &mut work) {
                     for (k, &r) in fset.iter().enumerate() {
@@ -878,14 +953,19 @@ impl<'a> Engine<'a> {
         }
         let fset = self.not_locked();
         let mut acc = vec![0.0; n];
-        if !self.d.accelerations(&y[..n], &y[n..], &fset, &mut acc, &mut self.ws) {
+        if !self
+            .d
+            .accelerations(&y[..n], &y[n..], &fset, &mut acc, &mut self.ws)
+        {
             return;
         }
         let ascale = fset.iter().fold(1e-300_f64, |m, &k| m.max(acc[k].abs()));
         let (z, w) = self.contact_lcp(&y[..n], &fset, &cand, &acc);
         let tol = 1e-8 * ascale;
         let mut hold: Vec<bool> = z.iter().map(|&zc| zc > tol).collect();
-        let degenerate: Vec<usize> = (0..cand.len()).filter(|&c| z[c] <= tol && w[c] <= tol).collect();
+        let degenerate: Vec<usize> = (0..cand.len())
+            .filter(|&c| z[c] <= tol && w[c] <= tol)
+            .collect();
         if !degenerate.is_empty() {
             for (c, &p) in cand.iter().enumerate() {
                 self.status[p] = if hold[c] { Status::Held } else { Status::Free };
@@ -893,7 +973,9 @@ impl<'a> Engine<'a> {
             let free = self.free();
             let mut a0 = vec![0.0; n];
             let mut a1 = vec![0.0; n];
-            let ok0 = self.d.accelerations(&y[..n], &y[n..], &free, &mut a0, &mut self.ws);
+            let ok0 = self
+                .d
+                .accelerations(&y[..n], &y[n..], &free, &mut a0, &mut self.ws);
             // jerk along the trajectory by a forward difference over a tiny time step
             let dt = 1e-8;
             let mut y1 = y.to_vec();
@@ -901,7 +983,9 @@ impl<'a> Engine<'a> {
                 y1[k] += dt * y[n + k];
                 y1[n + k] += dt * a0[k];
             }
-            let ok1 = self.d.accelerations(&y1[..n], &y1[n..], &free, &mut a1, &mut self.ws);
+            let ok1 = self
+                .d
+                .accelerations(&y1[..n], &y1[n..], &free, &mut a1, &mut self.ws);
             if ok0 && ok1 {
                 let jerk: Vec<f64> = (0..n).map(|k| (a1[k] - a0[k]) / dt).collect();
                 let dcand: Vec<usize> = degenerate.iter().map(|&c| cand[c]).collect();
@@ -929,13 +1013,25 @@ impl<'a> Engine<'a> {
     /// The contact LCP for units `cand` resting on the stop, given the unconstrained rates
     /// `rate` (accelerations or jerks) with the DOFs in `fset` free: w = -rate_P + (M_FF^-1)_PP z.
     /// Returns (z, w).
-    fn contact_lcp(&mut self, q: &[f64], fset: &[usize], cand: &[usize], rate: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    fn contact_lcp(
+        &mut self,
+        q: &[f64],
+        fset: &[usize],
+        cand: &[usize],
+        rate: &[f64],
+    ) -> (Vec<f64>, Vec<f64>) {
         let m = cand.len();
         let cols = self.inverse_columns(q, fset, cand);
         let a: Vec<f64> = (0..m * m).map(|ab| cols[ab % m][cand[ab / m]]).collect();
         let qlcp: Vec<f64> = cand.iter().map(|&p| -rate[p]).collect();
-        let z = lcp_spd(&a, &qlcp).unwrap_or_else(|| qlcp.iter().map(|q| if *q < 0.0 { 1.0 } else { 0.0 }).collect());
-        let w: Vec<f64> = (0..m).map(|r| qlcp[r] + (0..m).map(|c| a[r * m + c] * z[c]).sum::<f64>()).collect();
+        let z = lcp_spd(&a, &qlcp).unwrap_or_else(|| {
+            qlcp.iter()
+                .map(|q| if *q < 0.0 { 1.0 } else { 0.0 })
+                .collect()
+        });
+        let w: Vec<f64> = (0..m)
+            .map(|r| qlcp[r] + (0..m).map(|c| a[r * m + c] * z[c]).sum::<f64>())
+            .collect();
         (z, w)
     }
 }
@@ -992,7 +1088,11 @@ impl Deployment {
     /// Time up to which outputs (CSV, plot) run: the end plus `simulation.free_run_tail_s`
     /// with locks (flat lines after the last lock), the end without.
     pub fn output_end_s(&self) -> f64 {
-        if self.lock_enabled { self.traj.t_end + self.tail_s } else { self.traj.t_end }
+        if self.lock_enabled {
+            self.traj.t_end + self.tail_s
+        } else {
+            self.traj.t_end
+        }
     }
 
     /// Output sampling times: a uniform grid of `simulation.output_interval_s` from 0 to
@@ -1015,9 +1115,17 @@ impl Deployment {
     /// and their rates at time t, root first.
     pub fn coordinates(&self, t_since_release_s: f64) -> (Vec<f64>, Vec<f64>) {
         let n = self.n_units();
-        let q = (0..n).map(|i| self.traj.component(t_since_release_s, i)).collect();
+        let q = (0..n)
+            .map(|i| self.traj.component(t_since_release_s, i))
+            .collect();
         let v = (0..n)
-            .map(|i| if t_since_release_s < 0.0 { 0.0 } else { self.traj.component(t_since_release_s, n + i) })
+            .map(|i| {
+                if t_since_release_s < 0.0 {
+                    0.0
+                } else {
+                    self.traj.component(t_since_release_s, n + i)
+                }
+            })
             .collect();
         (q, v)
     }
@@ -1029,7 +1137,11 @@ impl Deployment {
         EnergyBreakdown {
             kinetic_j: self.dynamics.kinetic(&q, &v, &mut ws),
             potential_j: self.dynamics.potential(&q),
-            dissipated_j: if t_since_release_s < 0.0 { 0.0 } else { self.traj.dissipated_at(t_since_release_s) },
+            dissipated_j: if t_since_release_s < 0.0 {
+                0.0
+            } else {
+                self.traj.dissipated_at(t_since_release_s)
+            },
         }
     }
 
@@ -1051,7 +1163,9 @@ impl Deployment {
         if !self.lock_enabled {
             return WingPhase::Deploying;
         }
-        let states: Vec<LockState> = (0..self.n_units()).map(|i| self.lock_state_at(i, t)).collect();
+        let states: Vec<LockState> = (0..self.n_units())
+            .map(|i| self.lock_state_at(i, t))
+            .collect();
         if states.contains(&LockState::LockFailed) {
             WingPhase::Fault
         } else if states.iter().all(|s| *s == LockState::Locked) {
@@ -1089,7 +1203,11 @@ impl Deployment {
         let mut seg = 0.0;
         for i in 0..n {
             let q = self.traj.component(t, i);
-            let v = if t < 0.0 { 0.0 } else { self.traj.component(t, n + i) };
+            let v = if t < 0.0 {
+                0.0
+            } else {
+                self.traj.component(t, n + i)
+            };
             let (theta, rate, disp) = match &self.dynamics {
                 Dynamics::PaperChain(c) => {
                     let k = std::f64::consts::FRAC_PI_2 / c.stroke_m;

@@ -3,11 +3,19 @@
 
 use std::path::PathBuf;
 
-use morphwing_wing::cli::{run_deploy, DeployArgs};
-use morphwing_wing::{simulate, Model, SimOptions, WingParams};
+use morphwing_wing::cli::{DeployArgs, run_deploy};
+use morphwing_wing::{Model, SimOptions, WingParams, simulate};
 
 fn args(model: Model, units: usize) -> DeployArgs {
-    DeployArgs { units, model, config: None, no_lock: false, json: true, plot: None, csv: None }
+    DeployArgs {
+        units,
+        model,
+        config: None,
+        no_lock: false,
+        json: true,
+        plot: None,
+        csv: None,
+    }
 }
 
 fn scratch(name: &str) -> PathBuf {
@@ -32,18 +40,38 @@ fn json_has_exactly_the_issue_fields_in_order() {
     let obj = v.as_object().unwrap();
     let mut keys: Vec<&str> = obj.keys().map(String::as_str).collect();
     keys.sort();
-    assert_eq!(keys, ["fully_deployed_time_s", "model", "span_deployed_m", "span_folded_m", "units"]);
+    assert_eq!(
+        keys,
+        [
+            "fully_deployed_time_s",
+            "model",
+            "span_deployed_m",
+            "span_folded_m",
+            "units"
+        ]
+    );
     // order as spelled in the issue
     let pos = |k: &str| text.find(&format!("\"{k}\"")).unwrap();
     assert!(pos("model") < pos("units") && pos("units") < pos("fully_deployed_time_s"));
-    assert!(pos("fully_deployed_time_s") < pos("span_folded_m") && pos("span_folded_m") < pos("span_deployed_m"));
+    assert!(
+        pos("fully_deployed_time_s") < pos("span_folded_m")
+            && pos("span_folded_m") < pos("span_deployed_m")
+    );
     assert_eq!(v["model"], "coupled");
     let units = v["units"].as_array().unwrap();
     assert_eq!(units.len(), 5);
     for (i, u) in units.iter().enumerate() {
         let mut k: Vec<&str> = u.as_object().unwrap().keys().map(String::as_str).collect();
         k.sort();
-        assert_eq!(k, ["index", "lock_kinetic_energy_j", "lock_state", "lock_time_s"]);
+        assert_eq!(
+            k,
+            [
+                "index",
+                "lock_kinetic_energy_j",
+                "lock_state",
+                "lock_time_s"
+            ]
+        );
         assert_eq!(u["index"], i + 1);
         assert_eq!(u["lock_state"], "LOCKED");
         assert!(u["lock_time_s"].as_f64().unwrap() > 0.0);
@@ -56,7 +84,13 @@ fn json_has_exactly_the_issue_fields_in_order() {
     assert!((v["span_deployed_m"].as_f64().unwrap() - 2.0).abs() < 1e-12);
     assert!((v["span_folded_m"].as_f64().unwrap() - 1.22).abs() < 1e-12);
     // and the same numbers as the library
-    let d = simulate(&WingParams::default(), Model::Coupled, 5, SimOptions::default()).unwrap();
+    let d = simulate(
+        &WingParams::default(),
+        Model::Coupled,
+        5,
+        SimOptions::default(),
+    )
+    .unwrap();
     for (u, r) in units.iter().zip(&d.units) {
         assert_eq!(u["lock_time_s"].as_f64(), r.lock_time_s);
     }
@@ -80,7 +114,10 @@ fn table_output() {
     a.json = false;
     let t = run(&a).unwrap();
     assert!(t.contains("model nonlinear, 3 units, locks on"), "{t}");
-    assert!(t.contains("1 root") && t.contains("3 tip") && t.contains("LOCKED"), "{t}");
+    assert!(
+        t.contains("1 root") && t.contains("3 tip") && t.contains("LOCKED"),
+        "{t}"
+    );
     assert!(t.contains("fully deployed after"), "{t}");
 }
 
@@ -94,15 +131,43 @@ fn csv_time_series() {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(header.len(), 6 + 3 * 5);
-    assert_eq!(&header[..6], ["t_s", "phase", "morphing_segment_length_m", "semi_span_m", "span_ratio", "extension_fraction"]);
-    assert_eq!(&header[6..11], ["theta_1_rad", "theta_rate_1_rad_s", "rib_spacing_1_m", "lock_state_1", "x_1_m"]);
+    assert_eq!(
+        &header[..6],
+        [
+            "t_s",
+            "phase",
+            "morphing_segment_length_m",
+            "semi_span_m",
+            "span_ratio",
+            "extension_fraction"
+        ]
+    );
+    assert_eq!(
+        &header[6..11],
+        [
+            "theta_1_rad",
+            "theta_rate_1_rad_s",
+            "rib_spacing_1_m",
+            "lock_state_1",
+            "x_1_m"
+        ]
+    );
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
-    let d = simulate(&WingParams::default(), Model::PaperChain, 3, SimOptions::default()).unwrap();
+    let d = simulate(
+        &WingParams::default(),
+        Model::PaperChain,
+        3,
+        SimOptions::default(),
+    )
+    .unwrap();
     assert_eq!(rows.len(), d.output_times().len());
     assert!(rows.iter().all(|r| r.len() == header.len()));
     // the row at the tip's lock time is LOCKED for the tip and shows theta = 0
     let t_tip = d.units[2].lock_time_s.unwrap();
-    let row = rows.iter().find(|r| r[0].parse::<f64>().unwrap() == t_tip).expect("event row");
+    let row = rows
+        .iter()
+        .find(|r| r[0].parse::<f64>().unwrap() == t_tip)
+        .expect("event row");
     assert_eq!(row[6 + 2 * 5 + 3], "LOCK_FAILED"); // paper-chain tip: below 1.7 mJ
     assert_eq!(row[6 + 2 * 5].parse::<f64>().unwrap(), 0.0);
     assert_eq!(rows.last().unwrap()[1], "FAULT");
@@ -122,8 +187,16 @@ fn svg_plot_has_a_line_per_unit_and_lock_marks() {
     assert!(svg.starts_with("<svg"), "{}", &svg[..80.min(svg.len())]);
     assert!(svg.trim_end().ends_with("</svg>"));
     // one data line and one legend swatch per unit (width 2), one lock marker line per unit
-    assert_eq!(svg.matches("stroke-width=\"2\"").count(), 2 * 4, "unit lines");
-    assert_eq!(svg.matches("opacity=\"0.35\"").count(), 4, "lock instant lines");
+    assert_eq!(
+        svg.matches("stroke-width=\"2\"").count(),
+        2 * 4,
+        "unit lines"
+    );
+    assert_eq!(
+        svg.matches("opacity=\"0.35\"").count(),
+        4,
+        "lock instant lines"
+    );
     assert!(svg.contains("rod angle theta [deg]"));
     assert!(svg.contains("unit 1 (root)") && svg.contains("unit 4 (tip)"));
     assert_eq!(svg.matches("<circle").count(), 4);
@@ -132,7 +205,11 @@ fn svg_plot_has_a_line_per_unit_and_lock_marks() {
 #[test]
 fn config_errors_name_file_line_and_field() {
     let path = scratch("bad.yaml");
-    std::fs::write(&path, "unit:\n  rod_mass_kg: 0.002\n  spring:\n    wire_diameter_m: -0.0003\n").unwrap();
+    std::fs::write(
+        &path,
+        "unit:\n  rod_mass_kg: 0.002\n  spring:\n    wire_diameter_m: -0.0003\n",
+    )
+    .unwrap();
     let mut a = args(Model::Coupled, 2);
     a.config = Some(path.clone());
     let e = run(&a).unwrap_err();
@@ -140,17 +217,29 @@ fn config_errors_name_file_line_and_field() {
     assert!(e.contains("unit.spring.wire_diameter_m"), "{e}");
     std::fs::write(&path, "unit:\n  rod_mass_kg: [1, 2]\n").unwrap();
     let e = run(&a).unwrap_err();
-    assert!(e.contains(&format!("{}:2", path.display())) && e.contains("unit.rod_mass_kg"), "{e}");
+    assert!(
+        e.contains(&format!("{}:2", path.display())) && e.contains("unit.rod_mass_kg"),
+        "{e}"
+    );
     std::fs::write(&path, "unit:\n  rod_mass_kg: 0.002\n  - x\n").unwrap();
     let e = run(&a).unwrap_err();
-    assert!(e.contains(&format!("{}:3:3", path.display())) && e.contains("field `unit`"), "{e}");
+    assert!(
+        e.contains(&format!("{}:3:3", path.display())) && e.contains("field `unit`"),
+        "{e}"
+    );
     assert!(!e.contains("at line"), "location given once: {e}");
     std::fs::write(&path, "unit:\n  rod_mass_kg: 0.002\n  rod_mas_kg: 0.002\n").unwrap();
     let e = run(&a).unwrap_err();
-    assert!(e.contains(&format!("{}:3", path.display())) && e.contains("rod_mas_kg"), "{e}");
+    assert!(
+        e.contains(&format!("{}:3", path.display())) && e.contains("rod_mas_kg"),
+        "{e}"
+    );
     a.config = Some(scratch("missing.yaml"));
     let e = run(&a).unwrap_err();
-    assert!(e.contains("missing.yaml") && e.contains("cannot read"), "{e}");
+    assert!(
+        e.contains("missing.yaml") && e.contains("cannot read"),
+        "{e}"
+    );
     // a valid partial file is used
     std::fs::write(&path, "lock:\n  energy_absorption_j: 1.0\n").unwrap();
     a.config = Some(path);

@@ -4,15 +4,18 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use morphwing_wing::linear::{paper_chain_free_times, LinearChain};
+use morphwing_wing::linear::{LinearChain, paper_chain_free_times};
 use morphwing_wing::model::{Coupled, PaperChain};
-use morphwing_wing::{simulate, EventKind, LockState, Model, SimOptions, WingParams, WingPhase};
+use morphwing_wing::{EventKind, LockState, Model, SimOptions, WingParams, WingPhase, simulate};
 
 const FREE: SimOptions = SimOptions { lock: false };
 const LOCK: SimOptions = SimOptions { lock: true };
 
 fn times(d: &morphwing_wing::Deployment) -> Vec<f64> {
-    d.units.iter().map(|u| u.lock_time_s.expect("unit reached equilibrium")).collect()
+    d.units
+        .iter()
+        .map(|u| u.lock_time_s.expect("unit reached equilibrium"))
+        .collect()
 }
 
 fn rel(a: f64, b: f64) -> f64 {
@@ -49,7 +52,11 @@ fn k_over_m_100_reproduces_three_unit_digits() {
     p.paper_chain.single_unit_time_s = PI / 20.0;
     let t3 = times(&simulate(&p, Model::PaperChain, 3, FREE).unwrap());
     let r4 = |x: f64| (x * 1e4).round() / 1e4;
-    assert_eq!([r4(t3[2]), r4(t3[1]), r4(t3[0])], [0.1916, 0.3029, 0.3690], "{t3:?}");
+    assert_eq!(
+        [r4(t3[2]), r4(t3[1]), r4(t3[0])],
+        [0.1916, 0.3029, 0.3690],
+        "{t3:?}"
+    );
 }
 
 #[test]
@@ -64,7 +71,10 @@ fn paper_chain_integration_matches_exact_modal_solution() {
         // the whole dense trajectory against x(t) of the modal solution
         let chain = PaperChain::new(&p, n);
         let x0 = vec![-chain.initial_compression_m; n];
-        let resp = chain.linear_chain().free_response(&x0, &vec![0.0; n]).unwrap();
+        let resp = chain
+            .linear_chain()
+            .free_response(&x0, &vec![0.0; n])
+            .unwrap();
         let end = d.end_time_s();
         let mut worst: f64 = 0.0;
         for k in 0..=2000 {
@@ -92,7 +102,9 @@ fn paper_claim_on_tip_units_is_approximate() {
         let tn = paper_chain_free_times(n, t1).unwrap();
         let tm = paper_chain_free_times(n - 1, t1).unwrap();
         // k-th unit from the tip (k = 0: tip); ours are root first
-        let diff: Vec<f64> = (0..n - 2).map(|k| rel(tn[n - 1 - k], tm[n - 2 - k])).collect();
+        let diff: Vec<f64> = (0..n - 2)
+            .map(|k| rel(tn[n - 1 - k], tm[n - 2 - k]))
+            .collect();
         let innermost = diff[n - 3];
         assert!(innermost > prev_innermost, "n={n}: {diff:?}");
         prev_innermost = innermost;
@@ -117,15 +129,26 @@ fn check_energy(model: Model, n: usize, lock: bool, before_first_lock_only: bool
         .find(|e| matches!(e.kind, EventKind::Locked | EventKind::LockFailed))
         .map(|e| e.t_s)
         .unwrap_or(d.end_time_s());
-    let end = if before_first_lock_only { first_lock } else { d.end_time_s() };
+    let end = if before_first_lock_only {
+        first_lock
+    } else {
+        d.end_time_s()
+    };
     let mut worst: f64 = 0.0;
     for k in 0..4000 {
         let t = end * k as f64 / 4000.0;
         let e = d.energy_at(t);
-        let total = if before_first_lock_only { e.kinetic_j + e.potential_j } else { e.total_j() };
+        let total = if before_first_lock_only {
+            e.kinetic_j + e.potential_j
+        } else {
+            e.total_j()
+        };
         worst = worst.max((total - e0).abs() / e0);
     }
-    assert!(worst < 1e-8, "{model} n={n} lock={lock}: relative energy error {worst:e}");
+    assert!(
+        worst < 1e-8,
+        "{model} n={n} lock={lock}: relative energy error {worst:e}"
+    );
 }
 
 #[test]
@@ -152,17 +175,29 @@ fn coupled_with_one_unit_is_the_nonlinear_model() {
     for lock in [true, false] {
         let a = simulate(&p, Model::Nonlinear, 1, SimOptions { lock }).unwrap();
         let b = simulate(&p, Model::Coupled, 1, SimOptions { lock }).unwrap();
-        let (ta, tb) = (a.units[0].lock_time_s.unwrap(), b.units[0].lock_time_s.unwrap());
+        let (ta, tb) = (
+            a.units[0].lock_time_s.unwrap(),
+            b.units[0].lock_time_s.unwrap(),
+        );
         assert!((ta - tb).abs() < 1e-12, "{ta} {tb}");
-        let (ea, eb) = (a.units[0].lock_kinetic_energy_j.unwrap(), b.units[0].lock_kinetic_energy_j.unwrap());
+        let (ea, eb) = (
+            a.units[0].lock_kinetic_energy_j.unwrap(),
+            b.units[0].lock_kinetic_energy_j.unwrap(),
+        );
         assert!(rel(ea, eb) < 1e-10, "{ea} {eb}");
         // up to just before the end (at the lock instant itself the two lock times may differ
         // in the last bit, which flips the rate to 0 in one of them only)
         for k in 0..=500 {
             let t = (1.0 - 1e-9) * a.end_time_s() * k as f64 / 500.0;
             let (sa, sb) = (a.sample(t), b.sample(t));
-            assert!((sa.units[0].theta_rad - sb.units[0].theta_rad).abs() < 1e-10, "t={t}");
-            assert!((sa.units[0].theta_rate_rad_s - sb.units[0].theta_rate_rad_s).abs() < 1e-8, "t={t}");
+            assert!(
+                (sa.units[0].theta_rad - sb.units[0].theta_rad).abs() < 1e-10,
+                "t={t}"
+            );
+            assert!(
+                (sa.units[0].theta_rate_rad_s - sb.units[0].theta_rate_rad_s).abs() < 1e-8,
+                "t={t}"
+            );
         }
     }
 }
@@ -203,9 +238,13 @@ fn coupled_small_motion_agrees_with_linear_chain() {
                     }
                 }
             }
-            let resp = chain.free_response(&vec![theta0; n], &vec![0.0; n]).unwrap();
+            let resp = chain
+                .free_response(&vec![theta0; n], &vec![0.0; n])
+                .unwrap();
             let d = simulate(&p, Model::Coupled, n, FREE).unwrap();
-            let w0 = (p.potential_coefficient_n_m_per_rad() / (p.unit.rod_mass_kg * p.rod_length_m().powi(2))).sqrt();
+            let w0 = (p.potential_coefficient_n_m_per_rad()
+                / (p.unit.rod_mass_kg * p.rod_length_m().powi(2)))
+            .sqrt();
             let mut worst_t: f64 = 0.0;
             for (i, t) in times(&d).iter().enumerate() {
                 let exact = resp.first_zero(i, 1.0).unwrap();
@@ -214,8 +253,12 @@ fn coupled_small_motion_agrees_with_linear_chain() {
             }
             // the nonlinear terms are O(theta0^2) relative, with the mass carried by the root
             // unit over a rod's mass as coefficient
-            let carried = n as f64 * (p.unit.moving_rib_mass_kg + 6.0 * p.unit.rod_mass_kg) / p.unit.rod_mass_kg;
-            assert!(worst_t < 2.0 * theta0 * theta0 * carried, "n={n} theta0={theta0}: {worst_t}");
+            let carried = n as f64 * (p.unit.moving_rib_mass_kg + 6.0 * p.unit.rod_mass_kg)
+                / p.unit.rod_mass_kg;
+            assert!(
+                worst_t < 2.0 * theta0 * theta0 * carried,
+                "n={n} theta0={theta0}: {worst_t}"
+            );
             let mut worst_x: f64 = 0.0;
             for k in 0..=400 {
                 let t = d.end_time_s() * k as f64 / 400.0;
@@ -226,7 +269,10 @@ fn coupled_small_motion_agrees_with_linear_chain() {
                 }
             }
             // phase error of that size accumulated over ~3.5 quarter periods
-            assert!(worst_x < 10.0 * theta0.powi(3) * carried, "n={n} theta0={theta0}: {worst_x}");
+            assert!(
+                worst_x < 10.0 * theta0.powi(3) * carried,
+                "n={n} theta0={theta0}: {worst_x}"
+            );
             errs.push(worst_t);
         }
         // doubling the amplitude quadruples the disagreement: it is the O(theta^2)
@@ -256,15 +302,25 @@ fn paper_chain_with_given_mass_keeps_times() {
 fn locking_on_both_sides_of_the_snap_fit_threshold() {
     for model in [Model::Nonlinear, Model::Coupled] {
         let p = WingParams::default();
-        let e = simulate(&p, model, 1, LOCK).unwrap().units[0].lock_kinetic_energy_j.unwrap();
-        for (factor, want) in [(1.0 - 1e-6, LockState::Locked), (1.0, LockState::Locked), (1.0 + 1e-6, LockState::LockFailed)] {
+        let e = simulate(&p, model, 1, LOCK).unwrap().units[0]
+            .lock_kinetic_energy_j
+            .unwrap();
+        for (factor, want) in [
+            (1.0 - 1e-6, LockState::Locked),
+            (1.0, LockState::Locked),
+            (1.0 + 1e-6, LockState::LockFailed),
+        ] {
             let mut q = p.clone();
             q.lock.energy_absorption_j = e * factor;
             let d = simulate(&q, model, 1, LOCK).unwrap();
             assert_eq!(d.units[0].lock_state, want, "{model} factor {factor}");
             let t = d.units[0].lock_time_s.unwrap();
             let phase = d.sample(t).phase;
-            let want_phase = if want == LockState::Locked { WingPhase::DeployedLocked } else { WingPhase::Fault };
+            let want_phase = if want == LockState::Locked {
+                WingPhase::DeployedLocked
+            } else {
+                WingPhase::Fault
+            };
             assert_eq!(phase, want_phase);
         }
     }
@@ -272,14 +328,26 @@ fn locking_on_both_sides_of_the_snap_fit_threshold() {
     // units below it, and the wing is in Fault from the first failure on
     let p = WingParams::default();
     let d = simulate(&p, Model::Coupled, 5, LOCK).unwrap();
-    let mut es: Vec<f64> = d.units.iter().map(|u| u.lock_kinetic_energy_j.unwrap()).collect();
-    assert!(es.iter().all(|&e| e >= p.lock.energy_absorption_j), "default locks every unit: {es:?}");
+    let mut es: Vec<f64> = d
+        .units
+        .iter()
+        .map(|u| u.lock_kinetic_energy_j.unwrap())
+        .collect();
+    assert!(
+        es.iter().all(|&e| e >= p.lock.energy_absorption_j),
+        "default locks every unit: {es:?}"
+    );
     assert!(d.units.iter().all(|u| u.lock_state == LockState::Locked));
     es.sort_by(f64::total_cmp);
     let mut q = p.clone();
     q.lock.energy_absorption_j = 0.5 * (es[0] + es[1]);
     let d2 = simulate(&q, Model::Coupled, 5, LOCK).unwrap();
-    let failed: Vec<usize> = d2.units.iter().filter(|u| u.lock_state == LockState::LockFailed).map(|u| u.index).collect();
+    let failed: Vec<usize> = d2
+        .units
+        .iter()
+        .filter(|u| u.lock_state == LockState::LockFailed)
+        .map(|u| u.index)
+        .collect();
     assert_eq!(failed.len(), 1, "{:?}", d2.units);
     let tf = d2.units[failed[0] - 1].lock_time_s.unwrap();
     assert_eq!(d2.sample(tf - 1e-9).phase, WingPhase::Deploying);
@@ -296,7 +364,11 @@ fn default_five_unit_wing_locks_every_unit_in_the_physical_models() {
     let p = WingParams::default();
     for model in [Model::Nonlinear, Model::Coupled] {
         let d = simulate(&p, model, 5, LOCK).unwrap();
-        assert!(d.units.iter().all(|u| u.lock_state == LockState::Locked), "{model}: {:?}", d.units);
+        assert!(
+            d.units.iter().all(|u| u.lock_state == LockState::Locked),
+            "{model}: {:?}",
+            d.units
+        );
         let t = d.fully_deployed_time_s.unwrap();
         assert_eq!(d.sample(t).phase, WingPhase::DeployedLocked);
         assert_eq!(d.sample(t - 1e-9).phase, WingPhase::Deploying);
@@ -316,7 +388,11 @@ fn lock_event_location_precision() {
         let b = simulate(&tight, model, 5, LOCK).unwrap();
         for (ua, ub) in a.units.iter().zip(&b.units) {
             let (ta, tb) = (ua.lock_time_s.unwrap(), ub.lock_time_s.unwrap());
-            assert!((ta - tb).abs() < 1e-8, "{model} unit {}: {ta} vs {tb}", ua.index);
+            assert!(
+                (ta - tb).abs() < 1e-8,
+                "{model} unit {}: {ta} vs {tb}",
+                ua.index
+            );
             let i = ua.index - 1;
             let before = a.sample(ta - 1e-9);
             let at = a.sample(ta);
@@ -326,7 +402,11 @@ fn lock_event_location_precision() {
             assert_eq!(at.units[i].theta_rate_rad_s, 0.0);
             assert_eq!(a.sample(ta + 0.01).units[i].theta_rad, 0.0);
             assert!(before.units[i].theta_rad > 0.0);
-            assert!(before.units[i].theta_rad < 1e-6, "{}", before.units[i].theta_rad);
+            assert!(
+                before.units[i].theta_rad < 1e-6,
+                "{}",
+                before.units[i].theta_rad
+            );
         }
     }
 }
@@ -345,7 +425,12 @@ fn fold_stop_keeps_units_from_folding_past_90_degrees() {
     }
     assert!(max_theta <= FRAC_PI_2 + 1e-12, "{max_theta}");
     // the inboard units start held against the stop by the tip unit's reaction ...
-    let held0: Vec<usize> = d.events.iter().filter(|e| e.t_s == 0.0 && e.kind == EventKind::FoldStopHold).map(|e| e.unit).collect();
+    let held0: Vec<usize> = d
+        .events
+        .iter()
+        .filter(|e| e.t_s == 0.0 && e.kind == EventKind::FoldStopHold)
+        .map(|e| e.unit)
+        .collect();
     assert_eq!(held0, vec![1, 2, 3, 4]);
     // ... and without the stop the coupled model would fold them past 90 deg
     let mut q = p.clone();
@@ -408,11 +493,15 @@ fn sampling_is_cheap() {
 #[test]
 fn rejects_bad_requests() {
     let p = WingParams::default();
-    let e = simulate(&p, Model::Coupled, 0, LOCK).unwrap_err().to_string();
+    let e = simulate(&p, Model::Coupled, 0, LOCK)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("units"), "{e}");
     let mut q = p.clone();
     q.unit.rod_mass_kg = -1.0;
-    let e = simulate(&q, Model::Coupled, 2, LOCK).unwrap_err().to_string();
+    let e = simulate(&q, Model::Coupled, 2, LOCK)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("unit.rod_mass_kg"), "{e}");
 }
 

@@ -45,6 +45,7 @@ def main():
         print(f"{model:<12} {rs * 1e3:11.3f} {rn:6d} {st:6d} {rf:6d} | {py * 1e3:14.1f} {pn:5d} {pf:6d} | "
               f"{py / rs:7.0f}x | {dt:13.2e} s")
     print()
+    print(f"Deployment::sample_into (coupled, {units} units): {rust['sample_coupled_s'] * 1e9:.0f} ns per sample")
     print("ratio = solve_ivp median / crate median (wall time of one complete deployment, events included);")
     print("rhs = right-hand-side evaluations (solve_ivp's count excludes its event-function calls).")
 
