@@ -259,7 +259,8 @@ async fn main() -> Result<()> {
     Ok(())
 }
 
-/// A node `peer` (in `/`) publishing std_msgs/String "<label> <count>" on `chatter` at `rate_hz`:
+/// A node `peer` (in `/`) publishing std_msgs/String "<label> <count> t=<clock ns>" on `chatter`
+/// at `rate_hz`:
 /// its behaviour follows its parameters, set at start (-p, --params-file) or at run time.
 async fn run_node(ros: &morphwing_ros::RosArgs) -> Result<()> {
     let spec = NodeSpec::new("peer", "/")
@@ -287,7 +288,7 @@ async fn run_node(ros: &morphwing_ros::RosArgs) -> Result<()> {
     while !shutdown.is_triggered() {
         let rate = node.param_f64("rate_hz")?;
         let label = node.param_string("label")?;
-        let data = format!("{label} {n}");
+        let data = format!("{label} {n} t={}", node.clock().now_ns());
         let _ = p.publish(morphwing_msgs::std_msgs::msg::String { data });
         n += 1;
         next += Duration::from_secs_f64(1.0 / rate);
