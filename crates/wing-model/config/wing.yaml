@@ -37,7 +37,8 @@ unit:
     # ASSUMED: d = 0.3 mm, D_m = 3.5 mm (coil over a 3 mm axle boss; spring index 11.7, within
     # the usual 4..12), N = 9 coils. Eq. (18): k1 = E d^4 / (64 D_m N) = 7.75e-4 N m/rad per
     # spring; the 90 deg pre-strain then gives 1.2 N mm per spring and a bending stress of about
-    # 32 M / (pi d^3) = 460 MPa, well inside the ~1200 MPa allowable of small-diameter 302 wire.
+    # 32 M / (pi d^3) = 460 MPa, well below the allowable bending stress of 0.3 mm 302 wire
+    # (Shigley ch. 10: ultimate strength above 2000 MPa at this diameter).
     # These values make the single-unit deployment time 0.13 s, of the order of the paper's
     # 0.157 s (Figure 16/18).
     wire_diameter_m: 0.0003
@@ -57,7 +58,9 @@ lock:
   # the chosen L = 16.5 mm, Y = 3.5 mm, alpha = 45 deg absorbs less (its value is only in
   # Figure 9(g)). 1.7 mJ is therefore the conservative requirement: a unit reaching theta = 0
   # with at least this kinetic energy is LOCKED, with less LOCK_FAILED. With the defaults every
-  # unit of a five-unit wing locks with a margin of 1.3 mJ or more in every model.
+  # unit of a five-unit wing locks in the nonlinear and coupled models (smallest lock energy
+  # 2.76 mJ, coupled unit 2). The paper-chain abstraction gives its outboard latches only
+  # 0.5-0.7 mJ, so there they fail (see the crate docs, section 3).
   energy_absorption_j: 1.7e-3
 
 paper_chain:

@@ -806,7 +806,6 @@ impl<'a> Engine<'a> {
 
     fn apply_events(&mut self, t: f64, y: &mut [f64], evs: &[Ev]) {
         let n = self.n;
-        let mut released = Vec::new();
         let mut contacts = Vec::new();
         for &ev in evs {
             match ev {
@@ -847,7 +846,6 @@ impl<'a> Engine<'a> {
                 Ev::Contact(i) => contacts.push(i),
                 Ev::Release(p) => {
                     self.status[p] = Status::Free;
-                    released.push(p);
                     self.push_event(t, p, EventKind::FoldStopRelease, 0.0);
                 }
             }
@@ -856,7 +854,6 @@ impl<'a> Engine<'a> {
             self.impact(t, y, &contacts);
         }
         // released units stay candidates: the (jerk-level) LCP confirms which leave
-        let _ = released;
         self.resolve_rest_contacts(t, y, &[]);
     }
 
