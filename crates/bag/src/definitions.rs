@@ -81,11 +81,14 @@ fn delimiter(format: Format, name: &str) -> String {
     format!("{}\n{kind}{name}\n", "=".repeat(80))
 }
 
+/// A definition text and the types it depends on.
+type Spec = (String, BTreeSet<String>);
+
 /// Finds definitions under package prefixes (`<prefix>/share/<pkg>/{msg,srv}/<Type>.<ext>`).
 #[derive(Debug, Clone)]
 pub struct DefinitionSource {
     prefixes: Vec<PathBuf>,
-    cache: HashMap<(Format, String), Option<(String, BTreeSet<String>)>>,
+    cache: HashMap<(Format, String), Option<Spec>>,
 }
 
 #[derive(Debug)]

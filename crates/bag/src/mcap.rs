@@ -670,60 +670,6 @@ impl<'a> Iterator for RecordIter<'a> {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn records_round_trip() {
-        let mut buf = Vec::new();
-        let ch = ChannelRecord {
-            id: 3,
-            schema_id: 1,
-            topic: "/imu".into(),
-            message_encoding: "cdr".into(),
-            metadata: [("a".to_string(), "b".to_string())].into_iter().collect(),
-        };
-        put_channel(&mut buf, &ch);
-        let ci = ChunkIndex {
-            message_start_time: 5,
-            message_end_time: 9,
-            chunk_start_offset: 100,
-            chunk_length: 50,
-            message_index_offsets: [(3u16, 150u64)].into_iter().collect(),
-            message_index_length: 31,
-            compression: "zstd".into(),
-            compressed_size: 20,
-            uncompressed_size: 40,
-        };
-        put_chunk_index(&mut buf, &ci);
-        let recs: Vec<_> = RecordIter::new(&buf).collect::<Result<_, _>>().unwrap();
-        assert_eq!(recs.len(), 2);
-        assert_eq!(recs[0].1, op::CHANNEL);
-        assert_eq!(parse_channel(recs[0].2).unwrap(), ch);
-        assert_eq!(parse_chunk_index(recs[1].2).unwrap(), ci);
-    }
-
-    #[test]
-    fn truncated_fields_are_errors_not_panics() {
-        let mut buf = Vec::new();
-        put_schema(
-            &mut buf,
-            &SchemaRecord {
-                id: 1,
-                name: "a/msg/B".into(),
-                encoding: "ros2msg".into(),
-                data: b"int32 x".to_vec(),
-            },
-        );
-        let content = &buf[9..];
-        for cut in 0..content.len() {
-            assert!(parse_schema(&content[..cut]).is_err(), "cut {cut}");
-        }
-        assert!(parse_schema(content).is_ok());
-    }
-}
-
 /// Everything a summary section holds.
 pub struct SummaryParts<'a> {
     /// Schemas, in id order.
@@ -785,4 +731,58 @@ pub fn build_tail(at: u64, p: &SummaryParts) -> Vec<u8> {
     b.put_u32(crc);
     b.extend_from_slice(MAGIC);
     b
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn records_round_trip() {
+        let mut buf = Vec::new();
+        let ch = ChannelRecord {
+            id: 3,
+            schema_id: 1,
+            topic: "/imu".into(),
+            message_encoding: "cdr".into(),
+            metadata: [("a".to_string(), "b".to_string())].into_iter().collect(),
+        };
+        put_channel(&mut buf, &ch);
+        let ci = ChunkIndex {
+            message_start_time: 5,
+            message_end_time: 9,
+            chunk_start_offset: 100,
+            chunk_length: 50,
+            message_index_offsets: [(3u16, 150u64)].into_iter().collect(),
+            message_index_length: 31,
+            compression: "zstd".into(),
+            compressed_size: 20,
+            uncompressed_size: 40,
+        };
+        put_chunk_index(&mut buf, &ci);
+        let recs: Vec<_> = RecordIter::new(&buf).collect::<Result<_, _>>().unwrap();
+        assert_eq!(recs.len(), 2);
+        assert_eq!(recs[0].1, op::CHANNEL);
+        assert_eq!(parse_channel(recs[0].2).unwrap(), ch);
+        assert_eq!(parse_chunk_index(recs[1].2).unwrap(), ci);
+    }
+
+    #[test]
+    fn truncated_fields_are_errors_not_panics() {
+        let mut buf = Vec::new();
+        put_schema(
+            &mut buf,
+            &SchemaRecord {
+                id: 1,
+                name: "a/msg/B".into(),
+                encoding: "ros2msg".into(),
+                data: b"int32 x".to_vec(),
+            },
+        );
+        let content = &buf[9..];
+        for cut in 0..content.len() {
+            assert!(parse_schema(&content[..cut]).is_err(), "cut {cut}");
+        }
+        assert!(parse_schema(content).is_ok());
+    }
 }

@@ -409,7 +409,7 @@ impl Scan<'_> {
         let Ok(h) = r.read(p + 9, (32 + clen + 8) as usize) else {
             return false;
         };
-        let Ok(h) = mcap::parse_chunk_header(&h.to_vec()) else {
+        let Ok(h) = mcap::parse_chunk_header(h) else {
             return false;
         };
         if !matches!(h.compression.as_str(), "" | "zstd" | "lz4") {
@@ -659,10 +659,7 @@ fn read_summary(path: &Path, r: &mut PosReader, size: u64, idx: &mut FileIndex) 
             ));
         }
         let hb = r
-            .read(
-                ci.chunk_start_offset,
-                (9 + 32 + ci.compression.len() + 8) as usize,
-            )
+            .read(ci.chunk_start_offset, 9 + 32 + ci.compression.len() + 8)
             .map_err(|e| BagError::io(path, format!("read at byte {}", ci.chunk_start_offset), e))?
             .to_vec();
         if hb.len() < 9 || hb[0] != op::CHUNK {
@@ -709,15 +706,17 @@ fn read_summary(path: &Path, r: &mut PosReader, size: u64, idx: &mut FileIndex) 
     }
     idx.metadata_records = md_indexes.clone();
     idx.channel_counts = stats.channel_message_counts.clone();
-    if let Some(mi) = md_indexes.iter().rev().find(|m| m.name == "rosbag2") {
-        if mi.offset >= 8 && mi.offset + mi.length <= ss && mi.length >= 9 {
-            let c = r
-                .read(mi.offset + 9, (mi.length - 9) as usize)
-                .map_err(|e| BagError::io(path, "read", e))?
-                .to_vec();
-            if let Ok(m) = mcap::parse_metadata(&c) {
-                idx.rosbag2 = Some(m);
-            }
+    if let Some(mi) = md_indexes.iter().rev().find(|m| m.name == "rosbag2")
+        && mi.offset >= 8
+        && mi.offset + mi.length <= ss
+        && mi.length >= 9
+    {
+        let c = r
+            .read(mi.offset + 9, (mi.length - 9) as usize)
+            .map_err(|e| BagError::io(path, "read", e))?
+            .to_vec();
+        if let Ok(m) = mcap::parse_metadata(&c) {
+            idx.rosbag2 = Some(m);
         }
     }
     idx.summary.valid_end = ss;
@@ -748,11 +747,11 @@ fn scan(
         }
     };
     loop {
-        if let Some(p) = sc.progress {
-            if pos - last_progress > (16 << 20) {
-                p(pos, size);
-                last_progress = pos;
-            }
+        if let Some(p) = sc.progress
+            && pos - last_progress > (16 << 20)
+        {
+            p(pos, size);
+            last_progress = pos;
         }
         if pos >= size {
             flush_loose(&mut loose, idx);
@@ -989,17 +988,17 @@ fn scan(
             }
             op::MESSAGE_INDEX => {
                 // Record where the message indexes of the chunk just before lie.
-                if let Some(b) = idx.blocks.last_mut() {
-                    if let BlockKind::Chunk { record_len, .. } = b.kind {
-                        if b.offset + record_len + b.msg_index_len == pos && len >= 2 {
-                            let c = r
-                                .read(pos + 9, 2)
-                                .map_err(|e| BagError::io(path, "read", e))?
-                                .to_vec();
-                            b.msg_index.insert(u16::from_le_bytes([c[0], c[1]]), pos);
-                            b.msg_index_len += 9 + len;
-                        }
-                    }
+                if let Some(b) = idx.blocks.last_mut()
+                    && let BlockKind::Chunk { record_len, .. } = b.kind
+                    && b.offset + record_len + b.msg_index_len == pos
+                    && len >= 2
+                {
+                    let c = r
+                        .read(pos + 9, 2)
+                        .map_err(|e| BagError::io(path, "read", e))?
+                        .to_vec();
+                    b.msg_index.insert(u16::from_le_bytes([c[0], c[1]]), pos);
+                    b.msg_index_len += 9 + len;
                 }
             }
             op::DATA_END | op::FOOTER => {
@@ -1365,10 +1364,10 @@ impl MessageIter {
                 {
                     continue;
                 }
-                if let (Some(w), Some(ch)) = (&wanted, &b.channels) {
-                    if ch.is_disjoint(&w[fi].iter().copied().collect()) {
-                        continue;
-                    }
+                if let (Some(w), Some(ch)) = (&wanted, &b.channels)
+                    && ch.is_disjoint(&w[fi].iter().copied().collect())
+                {
+                    continue;
                 }
                 events.push((
                     (b.start, 0u8, fi, b.offset),

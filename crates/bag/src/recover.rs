@@ -104,18 +104,18 @@ impl RecoveryReport {
 fn storage_files(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut listed = Vec::new();
     let myaml = dir.join("metadata.yaml");
-    if let Ok(t) = fs::read_to_string(&myaml) {
-        if let Ok(md) = BagMetadata::from_metadata_yaml(&t) {
-            for p in md.relative_file_paths {
-                let p = dir.join(
-                    Path::new(&p)
-                        .file_name()
-                        .map(PathBuf::from)
-                        .unwrap_or_default(),
-                );
-                if p.is_file() && !listed.contains(&p) {
-                    listed.push(p);
-                }
+    if let Ok(t) = fs::read_to_string(&myaml)
+        && let Ok(md) = BagMetadata::from_metadata_yaml(&t)
+    {
+        for p in md.relative_file_paths {
+            let p = dir.join(
+                Path::new(&p)
+                    .file_name()
+                    .map(PathBuf::from)
+                    .unwrap_or_default(),
+            );
+            if p.is_file() && !listed.contains(&p) {
+                listed.push(p);
             }
         }
     }
@@ -449,12 +449,11 @@ fn chunk_index(
     }
 }
 
+/// A channel's message index entries: (log time, offset in the chunk).
+type ChannelIndex = (u16, Vec<(u64, u64)>);
+
 /// Message index records for a chunk, from its contents.
-fn regen_message_indexes(
-    path: &Path,
-    file: &File,
-    b: &Block,
-) -> Result<Vec<(u16, Vec<(u64, u64)>)>> {
+fn regen_message_indexes(path: &Path, file: &File, b: &Block) -> Result<Vec<ChannelIndex>> {
     let BlockKind::Chunk { header, .. } = &b.kind else {
         return Ok(Vec::new());
     };

@@ -171,10 +171,10 @@ impl ThreadedWriter {
 
 impl Drop for ThreadedWriter {
     fn drop(&mut self) {
-        if self.thread.is_some() {
-            if let Err(e) = self.close_inner() {
-                tracing::error!("closing bag on drop: {e}");
-            }
+        if self.thread.is_some()
+            && let Err(e) = self.close_inner()
+        {
+            tracing::error!("closing bag on drop: {e}");
         }
     }
 }
@@ -187,10 +187,10 @@ fn run(
 ) -> Result<BagSummary> {
     let note = |e: &BagError| {
         tracing::error!("{e}");
-        if let Ok(mut g) = error.lock() {
-            if g.is_none() {
-                *g = Some(e.to_string());
-            }
+        if let Ok(mut g) = error.lock()
+            && g.is_none()
+        {
+            *g = Some(e.to_string());
         }
     };
     loop {

@@ -648,15 +648,15 @@ impl BagWriter {
     /// existing directory) and open `<name>_0.mcap`.
     pub fn create(dir: impl AsRef<Path>, opts: WriterOptions) -> Result<BagWriter> {
         let dir = dir.as_ref().to_path_buf();
-        if let Some(max) = opts.max_bag_size {
-            if max < MIN_SPLIT_SIZE {
-                return Err(BagError::Invalid {
-                    what: "max_bag_size".into(),
-                    problem: format!(
-                        "{max} bytes is below the minimum split size of {MIN_SPLIT_SIZE} bytes"
-                    ),
-                });
-            }
+        if let Some(max) = opts.max_bag_size
+            && max < MIN_SPLIT_SIZE
+        {
+            return Err(BagError::Invalid {
+                what: "max_bag_size".into(),
+                problem: format!(
+                    "{max} bytes is below the minimum split size of {MIN_SPLIT_SIZE} bytes"
+                ),
+            });
         }
         if opts.chunk_size == 0 {
             return Err(BagError::Invalid {
@@ -979,10 +979,10 @@ impl BagWriter {
 
 impl Drop for BagWriter {
     fn drop(&mut self) {
-        if !self.closed {
-            if let Err(e) = self.close_inner() {
-                tracing::error!("closing bag {} on drop failed: {e}", self.dir.display());
-            }
+        if !self.closed
+            && let Err(e) = self.close_inner()
+        {
+            tracing::error!("closing bag {} on drop failed: {e}", self.dir.display());
         }
     }
 }

@@ -46,8 +46,11 @@ pub fn string_topic(name: &str) -> TopicInfo {
     t
 }
 
+/// (topic, log_time, data).
+pub type Msg = (String, u64, Vec<u8>);
+
 /// (topic, log_time, data) of every message, and the errors, in stream order.
-pub fn read_all(r: &BagReader) -> (Vec<(String, u64, Vec<u8>)>, Vec<String>) {
+pub fn read_all(r: &BagReader) -> (Vec<Msg>, Vec<String>) {
     let mut ok = Vec::new();
     let mut errs = Vec::new();
     for m in r.messages(&MessageFilter::all()) {
@@ -60,7 +63,7 @@ pub fn read_all(r: &BagReader) -> (Vec<(String, u64, Vec<u8>)>, Vec<String>) {
 }
 
 /// Write a bag of `n` messages on two topics, one message per chunk (tiny chunk size).
-pub fn small_bag(dir: &Path, n: u64, opts: WriterOptions) -> Vec<(String, u64, Vec<u8>)> {
+pub fn small_bag(dir: &Path, n: u64, opts: WriterOptions) -> Vec<Msg> {
     let mut w = BagWriter::create(dir, opts).unwrap();
     w.add_topic(string_topic("/a")).unwrap();
     w.add_topic(string_topic("/b")).unwrap();
