@@ -67,6 +67,30 @@ enum Cmd {
     LinkStatus {
         file: PathBuf,
     },
+    /// Runs the bridge core for a while, printing what it would publish.
+    Bridge {
+        #[arg(long)]
+        url: String,
+        #[arg(long)]
+        gcs: Option<String>,
+        #[arg(long, default_value_t = 5.0)]
+        duration: f64,
+        /// Send the wing deploy command this many seconds after start.
+        #[arg(long)]
+        deploy_after: Option<f64>,
+        #[arg(long)]
+        key: Option<PathBuf>,
+        #[arg(long, default_value_t = 1)]
+        target_sysid: u8,
+        /// Only print these topics (comma separated).
+        #[arg(long)]
+        topics: Option<String>,
+        /// Retry policy: ACK timeout [s].
+        #[arg(long, default_value_t = 1.5)]
+        ack_timeout: f64,
+        #[arg(long, default_value_t = 3)]
+        retries: u32,
+    },
     Bench {
         file: PathBuf,
         #[arg(long, default_value_t = 5)]
@@ -91,15 +115,89 @@ fn print_outputs(out: &mut Vec<Output>) -> Result<()> {
 }
 
 fn main() -> Result<()> {
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .init();
     let cli = Cli::parse();
     match cli.cmd {
-        Cmd::Convert { file, tlog, key, target_sysid } => {
+        Cmd::Bridge {
+            url,
+            gcs,
+            duration,
+            deploy_after,
+            key,
+            target_sysid,
+            topics,
+            ack_timeout,
+            retries,
+        } => {
+            let rt = tokio::runtime::Builder::new_multi_thread()
+                .worker_threads(2)
+                .enable_all()
+                .build()?;
+            rt.block_on(async move {
+                let mut cfg = morphwing_mavlink::bridge::BridgeConfig::new(url.parse()?);
+                cfg.gcs = gcs.map(|g| g.parse()).transpose()?;
+                cfg.target_sysid = target_sysid;
+                cfg.retry.ack_timeout = ack_timeout;
+                cfg.retry.retries = retries;
+                cfg.transport.reconnect_min = 0.2;
+                cfg.transport.reconnect_max = 1.0;
+                if let Some(k) = key {
+                    cfg.signing_key = Some(SigningKey::from_file(&k)?);
+                }
+                let filter: Option<Vec<String>> = topics.map(|t| t.split(',').map(str::to_string).collect());
+                let h = std::sync::Arc::new(tokio::sync::Mutex::new(morphwing_mavlink::bridge::start(cfg).await?));
+                let end = tokio::time::Instant::now() + std::time::Duration::from_secs_f64(duration);
+                if let Some(after) = deploy_after {
+                    let h2 = h.clone();
+                    tokio::spawn(async move {
+                        tokio::time::sleep(std::time::Duration::from_secs_f64(after)).await;
+                        // Take the handle only to clone what deploy needs: the lock is short.
+                        let fut = { let g = h2.lock().await; g.deploy_request() };
+                        let r = fut.await;
+                        let v = match r {
+                            Ok(a) => json!({"deploy": {"ok": true, "result": a.result, "command": a.command}}),
+                            Err(e) => json!({"deploy": {"ok": false, "error": e.to_string()}}),
+                        };
+                        println!("{v}");
+                    });
+                }
+                loop {
+                    let next = { let mut g = h.lock().await; tokio::time::timeout_at(end.min(tokio::time::Instant::now() + std::time::Duration::from_millis(50)), g.outputs.recv()).await };
+                    match next {
+                        Ok(Some(o)) => {
+                            if filter.as_ref().is_none_or(|f| f.iter().any(|t| t == o.topic)) {
+                                let v = serde_json::to_value(&o.msg)?;
+                                println!("{}", json!({"topic": o.topic, "type": o.msg.type_name(), "msg": v["msg"]}));
+                            }
+                        }
+                        Ok(None) => break,
+                        Err(_) => if tokio::time::Instant::now() >= end { break },
+                    }
+                }
+                anyhow::Ok(())
+            })?;
+        }
+        Cmd::Convert {
+            file,
+            tlog,
+            key,
+            target_sysid,
+        } => {
             let verifier = match key {
                 Some(k) => Some(Verifier::new(SigningKey::from_file(&k)?)),
                 None => None,
             };
-            let conv = ConverterConfig { target_sysid, ..Default::default() };
-            let stats = LinkStatsConfig { target_sysid, ..Default::default() };
+            let conv = ConverterConfig {
+                target_sysid,
+                ..Default::default()
+            };
+            let stats = LinkStatsConfig {
+                target_sysid,
+                ..Default::default()
+            };
             let mut p = LinkProcessor::new("file", stats, conv, verifier);
             let (mut events, mut out) = (Vec::new(), Vec::new());
             if tlog {
@@ -114,18 +212,26 @@ fn main() -> Result<()> {
                     print_outputs(&mut out)?;
                 }
             } else {
-                let data = std::fs::read(&file).with_context(|| format!("reading {}", file.display()))?;
+                let data =
+                    std::fs::read(&file).with_context(|| format!("reading {}", file.display()))?;
                 let t = now_ns();
                 p.on_bytes(&data, t, &mut events, &mut out);
                 p.finish(t, &mut events, &mut out);
                 print_outputs(&mut out)?;
             }
-            let rejected = events.iter().filter(|e| matches!(e, LinkEvent::Rejected(..))).count();
+            let rejected = events
+                .iter()
+                .filter(|e| matches!(e, LinkEvent::Rejected(..)))
+                .count();
             let t = now_ns();
-            println!("{}", json!({"topic": "link", "type": "morphwing_msgs/msg/LinkStatus", "msg": p.link_status(t), "rejected": rejected, "parser": p.parser().stats()}));
+            println!(
+                "{}",
+                json!({"topic": "link", "type": "morphwing_msgs/msg/LinkStatus", "msg": p.link_status(t), "rejected": rejected, "parser": p.parser().stats()})
+            );
         }
         Cmd::Parse { file } => {
-            let data = std::fs::read(&file).with_context(|| format!("reading {}", file.display()))?;
+            let data =
+                std::fs::read(&file).with_context(|| format!("reading {}", file.display()))?;
             let mut parser = FrameParser::new();
             let mut ev = Vec::new();
             parser.feed(&data, &mut ev);
@@ -142,10 +248,16 @@ fn main() -> Result<()> {
                                "version": frame.version().number(), "check": frame.check(),
                                "hex": hex(frame.bytes())})
                     ),
-                    ParseEvent::Error(err) => println!("{}", json!({"event": "error", "error": err, "text": err.to_string()})),
+                    ParseEvent::Error(err) => println!(
+                        "{}",
+                        json!({"event": "error", "error": err, "text": err.to_string()})
+                    ),
                 }
             }
-            println!("{}", json!({"event": "stats", "stats": parser.stats(), "parse_errors": parser.stats().parse_errors()}));
+            println!(
+                "{}",
+                json!({"event": "stats", "stats": parser.stats(), "parse_errors": parser.stats().parse_errors()})
+            );
         }
         Cmd::TlogCount { file } => {
             let size = std::fs::metadata(&file)?.len();
@@ -163,7 +275,10 @@ fn main() -> Result<()> {
                     Err(e) => errors.push(e.to_string()),
                 }
             }
-            println!("{}", json!({"file_size": size, "counts": counts, "stats": r.stats(), "errors": errors, "first_us": first, "last_us": last}));
+            println!(
+                "{}",
+                json!({"file_size": size, "counts": counts, "stats": r.stats(), "errors": errors, "first_us": first, "last_us": last})
+            );
         }
         Cmd::TlogCopy { input, output } => {
             let mut w = TlogWriter::create(&output)?;
@@ -181,7 +296,12 @@ fn main() -> Result<()> {
             w.finish()?;
             println!("{}", json!({"records": n, "errors": errors}));
         }
-        Cmd::Sign { key, link_id, input, output } => {
+        Cmd::Sign {
+            key,
+            link_id,
+            input,
+            output,
+        } => {
             let mut signer = Signer::new(SigningKey::from_file(&key)?, link_id, now_ns());
             let data = std::fs::read(&input)?;
             let mut parser = FrameParser::new();
@@ -205,21 +325,32 @@ fn main() -> Result<()> {
             for e in ev {
                 if let ParseEvent::Frame { frame, .. } = e {
                     let r = v.verify(&frame, t);
-                    println!("{}", json!({"msgid": frame.msgid(), "seq": frame.seq(), "signed": frame.is_signed(),
-                        "ok": r.is_ok(), "error": r.err().map(|e| e.to_string())}));
+                    println!(
+                        "{}",
+                        json!({"msgid": frame.msgid(), "seq": frame.seq(), "signed": frame.is_signed(),
+                        "ok": r.is_ok(), "error": r.err().map(|e| e.to_string())})
+                    );
                 }
             }
         }
         Cmd::LinkStatus { file } => {
             let data = std::fs::read(&file)?;
-            let mut p = LinkProcessor::new("file", LinkStatsConfig::default(), ConverterConfig::default(), None);
+            let mut p = LinkProcessor::new(
+                "file",
+                LinkStatsConfig::default(),
+                ConverterConfig::default(),
+                None,
+            );
             let (mut events, mut out) = (Vec::new(), Vec::new());
             let t = now_ns();
             p.on_bytes(&data, t, &mut events, &mut out);
             p.finish(t, &mut events, &mut out);
             let peers: Vec<_> = p.stats().peers().iter().map(|(k, v)| json!({"sysid": k.0, "compid": k.1,
                 "lost": v.seq.lost, "reordered": v.seq.reordered, "duplicates": v.seq.duplicates, "frames": v.frames})).collect();
-            println!("{}", json!({"link": p.link_status(t), "peers": peers, "parser": p.parser().stats()}));
+            println!(
+                "{}",
+                json!({"link": p.link_status(t), "peers": peers, "parser": p.parser().stats()})
+            );
         }
         Cmd::Bench { file, repeat } => {
             let data = std::fs::read(&file)?;
@@ -236,14 +367,22 @@ fn main() -> Result<()> {
             let mut best = f64::INFINITY;
             let (mut frames, mut msgs, mut cdr_bytes) = (0u64, 0u64, 0u64);
             for _ in 0..repeat.max(1) {
-                let mut p = LinkProcessor::new("bench", LinkStatsConfig::default(), ConverterConfig::default(), None);
+                let mut p = LinkProcessor::new(
+                    "bench",
+                    LinkStatsConfig::default(),
+                    ConverterConfig::default(),
+                    None,
+                );
                 let (mut events, mut out) = (Vec::with_capacity(64), Vec::with_capacity(64));
                 let t0 = Instant::now();
                 let (mut f, mut m, mut b) = (0u64, 0u64, 0u64);
                 let t = now_ns();
                 for chunk in stream.chunks(4096) {
                     p.on_bytes(chunk, t, &mut events, &mut out);
-                    f += events.iter().filter(|e| matches!(e, LinkEvent::Frame(_))).count() as u64;
+                    f += events
+                        .iter()
+                        .filter(|e| matches!(e, LinkEvent::Frame(_)))
+                        .count() as u64;
                     events.clear();
                     for o in out.drain(..) {
                         b += o.msg.to_cdr()?.len() as u64;
@@ -254,8 +393,11 @@ fn main() -> Result<()> {
                 best = best.min(dt);
                 (frames, msgs, cdr_bytes) = (f, m, b);
             }
-            println!("{}", json!({"frames": frames, "messages": msgs, "cdr_bytes": cdr_bytes, "seconds": best,
-                "frames_per_s": frames as f64 / best, "bytes": stream.len()}));
+            println!(
+                "{}",
+                json!({"frames": frames, "messages": msgs, "cdr_bytes": cdr_bytes, "seconds": best,
+                "frames_per_s": frames as f64 / best, "bytes": stream.len()})
+            );
         }
     }
     Ok(())

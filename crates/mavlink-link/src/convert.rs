@@ -391,7 +391,12 @@ impl Converter {
             Err(e) => {
                 self.decode_errors += 1;
                 if frame.msgid() == 0 {
-                    self.heartbeat(Heartbeat::from_payload(frame.payload()), frame, recv_ns, out);
+                    self.heartbeat(
+                        Heartbeat::from_payload(frame.payload()),
+                        frame,
+                        recv_ns,
+                        out,
+                    );
                 } else {
                     tracing::debug!(error = %e, "frame not decodable");
                 }
@@ -520,7 +525,9 @@ impl Converter {
                 });
             }
             MavMessage::VFR_HUD(v) => {
-                let heading = (v.heading as f64).to_radians().rem_euclid(std::f64::consts::TAU);
+                let heading = (v.heading as f64)
+                    .to_radians()
+                    .rem_euclid(std::f64::consts::TAU);
                 out.push(Output {
                     topic: topics::AIRDATA,
                     msg: RosMsg::Airdata(Airdata {
@@ -569,7 +576,7 @@ impl Converter {
             MavMessage::STATUSTEXT(t) => {
                 let severity = t.severity as u8;
                 let chunk = char_str(&t.text[..]);
-                let complete = t.text.iter().any(|&b| b == 0);
+                let complete = t.text.contains(&0);
                 let text = if t.id == 0 {
                     Some(chunk)
                 } else {
@@ -613,18 +620,20 @@ impl Converter {
                     }),
                 });
             }
-            MavMessage::NAMED_VALUE_INT(n) => {
+            MavMessage::NAMED_VALUE_INT(n)
                 if char_str(&n.name[..]) == crate::wing::RELEASE_NAME
                     && n.value == 1
-                    && self.last_release_ms != Some(n.time_boot_ms)
-                {
-                    self.last_release_ms = Some(n.time_boot_ms);
-                    tracing::info!(time_boot_ms = n.time_boot_ms, "wing release announced by the vehicle");
-                    out.push(Output {
-                        topic: topics::WING_RELEASE,
-                        msg: RosMsg::Empty(Empty::default()),
-                    });
-                }
+                    && self.last_release_ms != Some(n.time_boot_ms) =>
+            {
+                self.last_release_ms = Some(n.time_boot_ms);
+                tracing::info!(
+                    time_boot_ms = n.time_boot_ms,
+                    "wing release announced by the vehicle"
+                );
+                out.push(Output {
+                    topic: topics::WING_RELEASE,
+                    msg: RosMsg::Empty(Empty::default()),
+                });
             }
             _ => {}
         }
@@ -643,7 +652,14 @@ impl Converter {
         }
     }
 
-    fn imu_data(&mut self, q_ned: Quat, gyro_frd: [f64; 3], recv_ns: i64, frame_id: &str, out: &mut Vec<Output>) {
+    fn imu_data(
+        &mut self,
+        q_ned: Quat,
+        gyro_frd: [f64; 3],
+        recv_ns: i64,
+        frame_id: &str,
+        out: &mut Vec<Output>,
+    ) {
         let q = ned_aircraft_to_enu_baselink(q_ned);
         let mut lin_cov = self.linear_acceleration_cov;
         let acc = match self.linear_accel_flu {
@@ -667,7 +683,14 @@ impl Converter {
         });
     }
 
-    fn imu_raw(&mut self, gyro_frd: [f64; 3], acc_frd: [f64; 3], recv_ns: i64, frame_id: &str, out: &mut Vec<Output>) {
+    fn imu_raw(
+        &mut self,
+        gyro_frd: [f64; 3],
+        acc_frd: [f64; 3],
+        recv_ns: i64,
+        frame_id: &str,
+        out: &mut Vec<Output>,
+    ) {
         let acc = frd_to_flu(acc_frd);
         self.linear_accel_flu = Some(acc);
         out.push(Output {

@@ -8,7 +8,7 @@
 use std::sync::OnceLock;
 
 pub use mavlink::dialects::ardupilotmega::MavMessage;
-use mavlink::{Message, MavlinkVersion};
+use mavlink::{MavlinkVersion, Message};
 
 /// Highest message id the lookup table covers directly. The ardupilotmega dialect's largest id is
 /// 52001; MAVLink 2 ids above this are looked up as unknown.

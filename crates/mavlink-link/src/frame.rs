@@ -2,7 +2,7 @@
 
 use crate::crc;
 use crate::dialect::{self, MavMessage};
-use mavlink::{Message, MavlinkVersion};
+use mavlink::{MavlinkVersion, Message};
 
 /// Start marker of a MAVLink 1 frame.
 pub const STX_V1: u8 = 0xFE;
@@ -170,9 +170,7 @@ pub(crate) fn examine(b: &[u8]) -> Candidate {
         _ => (Version::V2, HEADER_LEN_V2),
     };
     if b.len() < 3 {
-        return Candidate::NeedMore {
-            needed: header_len,
-        };
+        return Candidate::NeedMore { needed: header_len };
     }
     let payload_len = b[1] as usize;
     let mut frame_len = header_len + payload_len + CHECKSUM_LEN;
@@ -251,9 +249,9 @@ fn header_of(b: &[u8], version: Version) -> Header {
 
 /// Header fields of a possibly incomplete candidate, when enough bytes are there to read them.
 pub(crate) fn partial_header(b: &[u8]) -> Option<Header> {
-    let version = match b.first()? {
-        &STX_V1 => Version::V1,
-        &STX_V2 => Version::V2,
+    let version = match *b.first()? {
+        STX_V1 => Version::V1,
+        STX_V2 => Version::V2,
         _ => return None,
     };
     let need = match version {

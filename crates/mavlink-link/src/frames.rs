@@ -25,9 +25,11 @@ pub struct Quat {
     pub z: f64,
 }
 
-impl Quat {
+impl std::ops::Mul for Quat {
+    type Output = Quat;
+
     /// Hamilton product `self * o`.
-    pub fn mul(self, o: Quat) -> Quat {
+    fn mul(self, o: Quat) -> Quat {
         Quat {
             w: self.w * o.w - self.x * o.x - self.y * o.y - self.z * o.z,
             x: self.w * o.x + self.x * o.w + self.y * o.z - self.z * o.y,
@@ -35,22 +37,37 @@ impl Quat {
             z: self.w * o.z + self.x * o.y - self.y * o.x + self.z * o.w,
         }
     }
+}
 
+impl Quat {
     fn axis_angle(axis: usize, angle: f64) -> Quat {
         let (s, c) = (angle / 2.0).sin_cos();
         match axis {
-            0 => Quat { w: c, x: s, y: 0.0, z: 0.0 },
-            1 => Quat { w: c, x: 0.0, y: s, z: 0.0 },
-            _ => Quat { w: c, x: 0.0, y: 0.0, z: s },
+            0 => Quat {
+                w: c,
+                x: s,
+                y: 0.0,
+                z: 0.0,
+            },
+            1 => Quat {
+                w: c,
+                x: 0.0,
+                y: s,
+                z: 0.0,
+            },
+            _ => Quat {
+                w: c,
+                x: 0.0,
+                y: 0.0,
+                z: s,
+            },
         }
     }
 }
 
 /// MAVROS `quaternion_from_rpy`: Rz(yaw) * Ry(pitch) * Rx(roll) [rad].
 pub fn quaternion_from_rpy(roll: f64, pitch: f64, yaw: f64) -> Quat {
-    Quat::axis_angle(2, yaw)
-        .mul(Quat::axis_angle(1, pitch))
-        .mul(Quat::axis_angle(0, roll))
+    Quat::axis_angle(2, yaw) * Quat::axis_angle(1, pitch) * Quat::axis_angle(0, roll)
 }
 
 /// MAVROS `NED_ENU_Q`.
@@ -66,7 +83,7 @@ pub fn aircraft_baselink_q() -> Quat {
 /// Orientation of the aircraft (FRD) in NED -> orientation of base_link (FLU) in ENU, as
 /// MAVROS `transform_orientation_aircraft_baselink(transform_orientation_ned_enu(q))`.
 pub fn ned_aircraft_to_enu_baselink(q: Quat) -> Quat {
-    ned_enu_q().mul(q).mul(aircraft_baselink_q())
+    ned_enu_q() * q * aircraft_baselink_q()
 }
 
 /// Body vector FRD -> FLU.

@@ -67,8 +67,13 @@ impl GeoidGrid {
                 return Err("header ends early".into());
             }
             if bytes[pos] == b'#' {
-                let end = bytes[pos..].iter().position(|&b| b == b'\n').map_or(bytes.len(), |e| pos + e);
-                let line = String::from_utf8_lossy(&bytes[pos + 1..end]).trim().to_string();
+                let end = bytes[pos..]
+                    .iter()
+                    .position(|&b| b == b'\n')
+                    .map_or(bytes.len(), |e| pos + e);
+                let line = String::from_utf8_lossy(&bytes[pos + 1..end])
+                    .trim()
+                    .to_string();
                 let mut it = line.split_whitespace();
                 match (it.next(), it.next().and_then(|v| v.parse::<f64>().ok())) {
                     (Some("Offset"), Some(v)) => offset = Some(v),
@@ -89,7 +94,9 @@ impl GeoidGrid {
             return Err(format!("magic is {:?}, expected P5", tokens[0]));
         }
         let num = |i: usize, what: &str| {
-            tokens[i].parse::<usize>().map_err(|_| format!("{what} {:?} is not a number", tokens[i]))
+            tokens[i]
+                .parse::<usize>()
+                .map_err(|_| format!("{what} {:?} is not a number", tokens[i]))
         };
         let (width, height, maxval) = (num(1, "width")?, num(2, "height")?, num(3, "maxval")?);
         if maxval != 65535 {
@@ -99,13 +106,25 @@ impl GeoidGrid {
         let scale = scale.ok_or("no \"# Scale\" comment in the header")?;
         let need = width * height * 2;
         let body = bytes.get(pos..pos + need).ok_or_else(|| {
-            format!("{} sample bytes after the header, {width}x{height} needs {need}", bytes.len().saturating_sub(pos))
+            format!(
+                "{} sample bytes after the header, {width}x{height} needs {need}",
+                bytes.len().saturating_sub(pos)
+            )
         })?;
         if width < 2 || height < 2 {
             return Err(format!("grid {width}x{height} too small"));
         }
-        let data = body.chunks_exact(2).map(|c| u16::from_be_bytes([c[0], c[1]])).collect();
-        Ok(GeoidGrid { width, height, offset, scale, data })
+        let data = body
+            .chunks_exact(2)
+            .map(|c| u16::from_be_bytes([c[0], c[1]]))
+            .collect();
+        Ok(GeoidGrid {
+            width,
+            height,
+            offset,
+            scale,
+            data,
+        })
     }
 
     /// Geoid undulation N at (latitude, longitude) [deg] -> [m], bilinear.
@@ -118,7 +137,8 @@ impl GeoidGrid {
         let (dy, dx) = (fy - y0 as f64, fx - x0 as f64);
         let y1 = (y0 + 1).min(self.height - 1);
         let (x0, x1) = (x0 % self.width, (x0 + 1) % self.width);
-        let v = |y: usize, x: usize| self.offset + self.scale * self.data[y * self.width + x] as f64;
+        let v =
+            |y: usize, x: usize| self.offset + self.scale * self.data[y * self.width + x] as f64;
         let top = v(y0, x0) * (1.0 - dx) + v(y0, x1) * dx;
         let bottom = v(y1, x0) * (1.0 - dx) + v(y1, x1) * dx;
         top * (1.0 - dy) + bottom * dy
@@ -153,7 +173,9 @@ mod tests {
     fn pgm_grid_interpolates() {
         // 4 x 3 grid: rows lat 90, 0, -90; columns lon 0, 90, 180, 270.
         let mut f = b"P5\n# Offset -100\n# Scale 0.01\n4 3\n65535\n".to_vec();
-        let vals: [u16; 12] = [100, 100, 100, 100, 0, 10000, 20000, 10000, 5000, 5000, 5000, 5000];
+        let vals: [u16; 12] = [
+            100, 100, 100, 100, 0, 10000, 20000, 10000, 5000, 5000, 5000, 5000,
+        ];
         for v in vals {
             f.extend_from_slice(&v.to_be_bytes());
         }

@@ -8,11 +8,13 @@
 //! - [`stats`]: per-(sysid, compid) link statistics;
 //! - [`tlog`]: `.tlog` reader and writer.
 
+pub mod bridge;
 pub mod convert;
 pub mod crc;
 pub mod dialect;
 pub mod frame;
 pub mod frames;
+pub mod gcs;
 pub mod geoid;
 pub mod link;
 pub mod modes;
@@ -21,11 +23,12 @@ pub mod parser;
 pub mod signing;
 pub mod stats;
 pub mod tlog;
+pub mod transport;
 pub mod wing;
 
 pub use dialect::MavMessage;
 pub use frame::{FrameCheck, FrameEncoder, RawFrame, Version};
-pub use parser::{FrameError, FrameErrorKind, FrameParser, ParseEvent, ParserStats};
-pub use signing::{Signer, SigningKey, Verifier};
 /// The rust-mavlink dialect module, for building outgoing messages.
 pub use mavlink::dialects::ardupilotmega;
+pub use parser::{FrameError, FrameErrorKind, FrameParser, ParseEvent, ParserStats};
+pub use signing::{Signer, SigningKey, Verifier};

@@ -38,7 +38,12 @@ pub struct LinkProcessor {
 impl LinkProcessor {
     /// A processor for the link `url`. With `verifier`, unsigned and wrongly signed frames are
     /// rejected and counted.
-    pub fn new(url: &str, stats: LinkStatsConfig, mut conv: ConverterConfig, verifier: Option<Verifier>) -> Self {
+    pub fn new(
+        url: &str,
+        stats: LinkStatsConfig,
+        mut conv: ConverterConfig,
+        verifier: Option<Verifier>,
+    ) -> Self {
         conv.link_url = url.to_string();
         LinkProcessor {
             parser: FrameParser::new(),
@@ -70,7 +75,13 @@ impl LinkProcessor {
     }
 
     /// Bytes from a stream transport (TCP, serial) received at `recv_ns`.
-    pub fn on_bytes(&mut self, data: &[u8], recv_ns: i64, events: &mut Vec<LinkEvent>, out: &mut Vec<Output>) {
+    pub fn on_bytes(
+        &mut self,
+        data: &[u8],
+        recv_ns: i64,
+        events: &mut Vec<LinkEvent>,
+        out: &mut Vec<Output>,
+    ) {
         self.stats.on_bytes(data.len(), recv_ns);
         self.parser.push(data);
         self.drain(recv_ns, events, out);
@@ -78,7 +89,13 @@ impl LinkProcessor {
 
     /// One UDP datagram: like `on_bytes`, and a frame cut off at the datagram's end is reported
     /// as truncated right away.
-    pub fn on_datagram(&mut self, data: &[u8], recv_ns: i64, events: &mut Vec<LinkEvent>, out: &mut Vec<Output>) {
+    pub fn on_datagram(
+        &mut self,
+        data: &[u8],
+        recv_ns: i64,
+        events: &mut Vec<LinkEvent>,
+        out: &mut Vec<Output>,
+    ) {
         self.stats.on_bytes(data.len(), recv_ns);
         self.parser.push(data);
         self.parser.finish();
@@ -104,7 +121,13 @@ impl LinkProcessor {
     }
 
     /// A frame already framed elsewhere (a tlog record), received at `recv_ns`.
-    pub fn on_frame(&mut self, frame: RawFrame, recv_ns: i64, events: &mut Vec<LinkEvent>, out: &mut Vec<Output>) {
+    pub fn on_frame(
+        &mut self,
+        frame: RawFrame,
+        recv_ns: i64,
+        events: &mut Vec<LinkEvent>,
+        out: &mut Vec<Output>,
+    ) {
         if let Some(v) = &mut self.verifier
             && let Err(e) = v.verify(&frame, recv_ns)
         {
@@ -145,7 +168,13 @@ impl LinkProcessor {
     pub fn diagnostics(&mut self, now: i64) -> DiagnosticArray {
         let snap = self.stats.snapshot(now);
         let state = self.conv.state(now, snap.connected);
-        diagnostics_msg(&snap, state.as_ref(), &self.parser.stats().clone(), now, &self.url)
+        diagnostics_msg(
+            &snap,
+            state.as_ref(),
+            &self.parser.stats().clone(),
+            now,
+            &self.url,
+        )
     }
 }
 
@@ -218,7 +247,11 @@ pub fn diagnostics_msg(
             DiagnosticStatus::OK
         },
         name: "mavlink_bridge: FCU connection".into(),
-        message: if s.connected { "connected".into() } else { "not connected".into() },
+        message: if s.connected {
+            "connected".into()
+        } else {
+            "not connected".into()
+        },
         hardware_id: url.to_string(),
         values: vec![
             kv("Received packets", s.frames_received),
@@ -242,7 +275,11 @@ pub fn diagnostics_msg(
         kv("Heartbeats since startup", s.heartbeats),
         kv(
             "Heartbeat age",
-            if s.heartbeat_age.is_finite() { format!("{:.2} s", s.heartbeat_age) } else { "never".into() },
+            if s.heartbeat_age.is_finite() {
+                format!("{:.2} s", s.heartbeat_age)
+            } else {
+                "never".into()
+            },
         ),
     ];
     if let Some(st) = state {
@@ -253,17 +290,33 @@ pub fn diagnostics_msg(
         hb.push(kv("Armed", st.armed));
     }
     status.push(DiagnosticStatus {
-        level: if s.connected { DiagnosticStatus::OK } else { DiagnosticStatus::ERROR },
+        level: if s.connected {
+            DiagnosticStatus::OK
+        } else {
+            DiagnosticStatus::ERROR
+        },
         name: "mavlink_bridge: Heartbeat".into(),
-        message: if s.connected { "normal".into() } else { "no heartbeat".into() },
+        message: if s.connected {
+            "normal".into()
+        } else {
+            "no heartbeat".into()
+        },
         hardware_id: url.to_string(),
         values: hb,
     });
     for p in &s.peers {
         status.push(DiagnosticStatus {
-            level: if p.loss_fraction > 0.05 { DiagnosticStatus::WARN } else { DiagnosticStatus::OK },
+            level: if p.loss_fraction > 0.05 {
+                DiagnosticStatus::WARN
+            } else {
+                DiagnosticStatus::OK
+            },
             name: format!("mavlink_bridge: peer {}/{}", p.sysid, p.compid),
-            message: format!("{:.1} frames/s, {:.2} % lost", p.receive_rate, 100.0 * p.loss_fraction),
+            message: format!(
+                "{:.1} frames/s, {:.2} % lost",
+                p.receive_rate,
+                100.0 * p.loss_fraction
+            ),
             hardware_id: url.to_string(),
             values: vec![
                 kv("Received packets", p.frames_received),

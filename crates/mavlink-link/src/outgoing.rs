@@ -3,8 +3,8 @@
 #![allow(deprecated)] // REQUEST_DATA_STREAM: deprecated, but still what older ArduPilot understands
 
 use mavlink::dialects::ardupilotmega::{
-    COMMAND_LONG_DATA, HEARTBEAT_DATA, MavAutopilot, MavCmd, MavDataStream, MavModeFlag, MavState, MavType,
-    REQUEST_DATA_STREAM_DATA,
+    COMMAND_LONG_DATA, HEARTBEAT_DATA, MavAutopilot, MavCmd, MavDataStream, MavModeFlag, MavState,
+    MavType, REQUEST_DATA_STREAM_DATA,
 };
 
 use crate::dialect::MavMessage;
@@ -58,7 +58,11 @@ impl Default for StreamRates {
 
 /// MAV_CMD_SET_MESSAGE_INTERVAL (511) for each message: param1 = message id, param2 = interval
 /// [us].
-pub fn set_message_interval_commands(target_system: u8, target_component: u8, rates: &StreamRates) -> Vec<MavMessage> {
+pub fn set_message_interval_commands(
+    target_system: u8,
+    target_component: u8,
+    rates: &StreamRates,
+) -> Vec<MavMessage> {
     rates
         .messages
         .iter()
@@ -86,7 +90,11 @@ pub fn set_message_interval_commands(target_system: u8, target_component: u8, ra
 /// (2: SYS_STATUS, GPS_RAW_INT), POSITION (6: GLOBAL_POSITION_INT), EXTRA1 (10: ATTITUDE),
 /// EXTRA2 (11: VFR_HUD), EXTRA3 (12: SYSTEM_TIME ...). Each stream gets the highest rate
 /// requested for one of its messages.
-pub fn request_data_stream_messages(target_system: u8, target_component: u8, rates: &StreamRates) -> Vec<MavMessage> {
+pub fn request_data_stream_messages(
+    target_system: u8,
+    target_component: u8,
+    rates: &StreamRates,
+) -> Vec<MavMessage> {
     use MavDataStream::*;
     let stream_of = |id: u32| match id {
         26 | 27 | 105 | 116 => Some(MAV_DATA_STREAM_RAW_SENSORS),

@@ -94,6 +94,8 @@ impl std::fmt::Display for FrameError {
 
 /// One result of parsing.
 #[derive(Debug, Clone, PartialEq)]
+// The frame is stored inline on purpose: no allocation per frame.
+#[allow(clippy::large_enum_variant)]
 pub enum ParseEvent {
     /// A frame (check [`RawFrame::check`] for whether it was verified) and its stream offset.
     Frame {
@@ -162,10 +164,15 @@ struct Pending {
 
 #[derive(Debug, Clone, Copy)]
 enum PendingKind {
-    Crc { got: u16, expected: u16 },
+    Crc {
+        got: u16,
+        expected: u16,
+    },
     /// The frame was cut: the stream ended inside it, or the next frame starts before its
     /// header was complete. It announced this length.
-    Cut { announced: usize },
+    Cut {
+        announced: usize,
+    },
 }
 
 /// The streaming frame parser. Memory: one buffer of at most the unconsumed input plus one
@@ -389,7 +396,8 @@ impl FrameParser {
             frame::Version::V1 => self.stats.v1_frames += 1,
             frame::Version::V2 => self.stats.v2_frames += 1,
         }
-        self.queue.push_back(ParseEvent::Frame { frame, offset: at });
+        self.queue
+            .push_back(ParseEvent::Frame { frame, offset: at });
         self.pos += len;
     }
 

@@ -29,7 +29,11 @@ pub const NEW_STREAM_MAX_AGE: u64 = 60 * 100_000;
 /// Signing timestamp for a Unix time [ns] -> [10 us since 2015-01-01].
 pub fn signing_timestamp(unix_ns: i64) -> u64 {
     let since = unix_ns - SIGNING_EPOCH_UNIX_S * 1_000_000_000;
-    if since <= 0 { 0 } else { (since / 10_000) as u64 }
+    if since <= 0 {
+        0
+    } else {
+        (since / 10_000) as u64
+    }
 }
 
 /// A 32-byte MAVLink 2 secret key.
@@ -341,33 +345,55 @@ mod tests {
         let f2 = enc.encode_signed(&msg, &mut signer);
         assert!(f1.is_signed());
         assert_eq!(f1.signature_link_id(), Some(3));
-        assert_eq!(f2.signature_timestamp(), Some(f1.signature_timestamp().unwrap() + 1));
+        assert_eq!(
+            f2.signature_timestamp(),
+            Some(f1.signature_timestamp().unwrap() + 1)
+        );
         // The signed frame is still a valid frame (checksum covers the flag).
         assert_eq!(RawFrame::from_bytes(f1.bytes()).unwrap(), f1);
 
         let mut v = Verifier::new(key);
         assert_eq!(v.verify(&f1, NOW), Ok(true));
         assert_eq!(v.verify(&f2, NOW), Ok(true));
-        assert!(matches!(v.verify(&f1, NOW), Err(SignatureError::Replayed { .. })));
+        assert!(matches!(
+            v.verify(&f1, NOW),
+            Err(SignatureError::Replayed { .. })
+        ));
 
         let mut other = Verifier::new(SigningKey::from_passphrase("wrong"));
-        assert!(matches!(other.verify(&f1, NOW), Err(SignatureError::BadSignature { .. })));
+        assert!(matches!(
+            other.verify(&f1, NOW),
+            Err(SignatureError::BadSignature { .. })
+        ));
 
         let unsigned = enc.encode(&msg);
-        assert!(matches!(v.verify(&unsigned, NOW), Err(SignatureError::Unsigned { .. })));
+        assert!(matches!(
+            v.verify(&unsigned, NOW),
+            Err(SignatureError::Unsigned { .. })
+        ));
         v.allow_unsigned.push(0);
         assert_eq!(v.verify(&unsigned, NOW), Ok(false));
 
         // A new stream more than a minute old is refused.
-        let mut old_signer = Signer::new(SigningKey::from_passphrase("morphwing"), 4, NOW - 120_000_000_000);
+        let mut old_signer = Signer::new(
+            SigningKey::from_passphrase("morphwing"),
+            4,
+            NOW - 120_000_000_000,
+        );
         let old = enc.encode_signed(&msg, &mut old_signer);
-        assert!(matches!(v.verify(&old, NOW), Err(SignatureError::TooOld { .. })));
+        assert!(matches!(
+            v.verify(&old, NOW),
+            Err(SignatureError::TooOld { .. })
+        ));
         // Tampering with one payload byte breaks the signature (checksum fixed up).
         let mut b = f2.bytes().to_vec();
         b[10] ^= 1;
         let forged = RawFrame::from_checked(&b, f2.check());
         let mut v2 = Verifier::new(SigningKey::from_passphrase("morphwing"));
-        assert!(matches!(v2.verify(&forged, NOW), Err(SignatureError::BadSignature { .. })));
+        assert!(matches!(
+            v2.verify(&forged, NOW),
+            Err(SignatureError::BadSignature { .. })
+        ));
     }
 
     #[test]
@@ -376,14 +402,19 @@ mod tests {
         let k = SigningKey::from_file_contents(format!("{hex}\n").as_bytes()).unwrap();
         assert_eq!(k.as_bytes()[1], 0x11);
         let raw: Vec<u8> = (0..32u8).collect();
-        assert_eq!(SigningKey::from_file_contents(&raw).unwrap().as_bytes()[..], raw[..]);
+        assert_eq!(
+            SigningKey::from_file_contents(&raw).unwrap().as_bytes()[..],
+            raw[..]
+        );
         // MAVProxy: sha256("secret") =
         // 2bb80d537b1da3e38bd30361aa855686bde0eacd7162fef6a25fe97bf527a25b
         let p = SigningKey::from_file_contents(b"secret\n").unwrap();
         assert_eq!(
             p,
-            SigningKey::from_hex("2bb80d537b1da3e38bd30361aa855686bde0eacd7162fef6a25fe97bf527a25b")
-                .unwrap()
+            SigningKey::from_hex(
+                "2bb80d537b1da3e38bd30361aa855686bde0eacd7162fef6a25fe97bf527a25b"
+            )
+            .unwrap()
         );
         assert!(SigningKey::from_file_contents(b"").is_err());
         assert!(SigningKey::from_file_contents(b"two\nlines").is_err());

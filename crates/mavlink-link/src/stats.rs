@@ -106,7 +106,11 @@ impl SeqCounter {
         let gap = seq.wrapping_sub(last).wrapping_sub(1) as u32;
         self.lost += gap as u64;
         let shift = gap + 1;
-        self.missing = if shift >= 64 { 0 } else { self.missing << shift };
+        self.missing = if shift >= 64 {
+            0
+        } else {
+            self.missing << shift
+        };
         // Bits 1 ..= gap are the missing numbers seq-1 ... seq-gap.
         let mark = gap.min(63);
         if mark > 0 {
@@ -359,9 +363,9 @@ impl LinkStats {
                     p.crc_errors += 1;
                 }
             }
-            FrameErrorKind::Junk | FrameErrorKind::Truncated { .. } | FrameErrorKind::BadLength { .. } => {
-                self.parse_errors += 1
-            }
+            FrameErrorKind::Junk
+            | FrameErrorKind::Truncated { .. }
+            | FrameErrorKind::BadLength { .. } => self.parse_errors += 1,
         }
     }
 
@@ -383,7 +387,8 @@ impl LinkStats {
         let (sysid, compid, msgid) = (frame.sysid(), frame.compid(), frame.msgid());
         let w = self.window_ns();
         let reorder = self.cfg.reorder_window;
-        let skip_seq = self.cfg.skip_radio_sequence && sysid == RADIO_SYSID && compid == RADIO_COMPID;
+        let skip_seq =
+            self.cfg.skip_radio_sequence && sysid == RADIO_SYSID && compid == RADIO_COMPID;
         let p = self.peers.entry((sysid, compid)).or_default();
         p.frames += 1;
         p.bytes += frame.len() as u64;

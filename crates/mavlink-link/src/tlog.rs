@@ -227,7 +227,10 @@ impl<R: Read> TlogReader<R> {
             let p = self.pos;
             let mut ts = [0u8; 8];
             ts.copy_from_slice(&self.buf[p..p + TIMESTAMP_LEN]);
-            let frame = RawFrame::from_checked(&self.buf[p + TIMESTAMP_LEN..p + TIMESTAMP_LEN + len], check);
+            let frame = RawFrame::from_checked(
+                &self.buf[p + TIMESTAMP_LEN..p + TIMESTAMP_LEN + len],
+                check,
+            );
             let rec = TlogRecord {
                 timestamp_us: u64::from_be_bytes(ts),
                 frame,
@@ -286,7 +289,10 @@ impl<R: Read> TlogReader<R> {
         };
         let starts_like_record = rest.len() <= TIMESTAMP_LEN
             || matches!(rest[TIMESTAMP_LEN], STX_V1 | STX_V2)
-                && matches!(frame::examine(&rest[TIMESTAMP_LEN..]), Candidate::NeedMore { .. });
+                && matches!(
+                    frame::examine(&rest[TIMESTAMP_LEN..]),
+                    Candidate::NeedMore { .. }
+                );
         if starts_like_record {
             TlogErrorKind::TruncatedRecord
         } else {

@@ -52,7 +52,15 @@ impl CommandLong {
             target_system,
             target_component,
             command: MavCmd::MAV_CMD_DO_GRIPPER,
-            params: [DRAGROPE_GRIPPER, GRIPPER_ACTION_RELEASE, 0.0, 0.0, 0.0, 0.0, 0.0],
+            params: [
+                DRAGROPE_GRIPPER,
+                GRIPPER_ACTION_RELEASE,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
         }
     }
 
@@ -159,7 +167,9 @@ impl Default for RetryPolicy {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CommandError {
     /// No ACK after every transmission.
-    #[error("no COMMAND_ACK for command {command} from {sysid}/{compid} after {attempts} transmissions ({timeout} s each)")]
+    #[error(
+        "no COMMAND_ACK for command {command} from {sysid}/{compid} after {attempts} transmissions ({timeout} s each)"
+    )]
     Timeout {
         command: u32,
         sysid: u8,
@@ -174,13 +184,13 @@ pub enum CommandError {
 
 /// Sends `cmd` and waits for its COMMAND_ACK, resending with `confirmation` incremented on each
 /// retry, as the MAVLink command protocol says. `encode` turns a message into a frame (our
-/// identity, sequence, signing); `out` takes frames to send; `acks` delivers every COMMAND_ACK
+/// identity, sequence, signing); `out` takes the frame bytes to send; `acks` delivers every COMMAND_ACK
 /// received. Returns the final ACK (any result, ACCEPTED or not: the caller decides).
 pub async fn send_command(
     cmd: &CommandLong,
     policy: RetryPolicy,
     mut encode: impl FnMut(&MavMessage) -> RawFrame,
-    out: &mpsc::Sender<RawFrame>,
+    out: &mpsc::Sender<Vec<u8>>,
     acks: &mut broadcast::Receiver<CommandAck>,
 ) -> Result<CommandAck, CommandError> {
     let id = cmd.command as u32;
@@ -192,13 +202,18 @@ pub async fn send_command(
     let attempts = policy.retries + 1;
     for attempt in 0..attempts {
         let frame = encode(&cmd.message(attempt.min(255) as u8));
-        out.send(frame).await.map_err(|_| CommandError::LinkClosed(id))?;
+        out.send(frame.bytes().to_vec())
+            .await
+            .map_err(|_| CommandError::LinkClosed(id))?;
         tracing::debug!(command = id, attempt, "COMMAND_LONG sent");
-        let mut deadline = tokio::time::Instant::now() + Duration::from_secs_f64(policy.ack_timeout);
+        let mut deadline =
+            tokio::time::Instant::now() + Duration::from_secs_f64(policy.ack_timeout);
         loop {
             let ack = match tokio::time::timeout_at(deadline, acks.recv()).await {
                 Err(_) => break, // timeout: resend
-                Ok(Err(broadcast::error::RecvError::Closed)) => return Err(CommandError::LinkClosed(id)),
+                Ok(Err(broadcast::error::RecvError::Closed)) => {
+                    return Err(CommandError::LinkClosed(id));
+                }
                 Ok(Err(broadcast::error::RecvError::Lagged(_))) => continue,
                 Ok(Ok(a)) => a,
             };
@@ -206,10 +221,16 @@ pub async fn send_command(
                 continue;
             }
             if ack.result == RESULT_IN_PROGRESS {
-                deadline = tokio::time::Instant::now() + Duration::from_secs_f64(policy.in_progress_timeout);
+                deadline = tokio::time::Instant::now()
+                    + Duration::from_secs_f64(policy.in_progress_timeout);
                 continue;
             }
-            tracing::info!(command = id, result = result_name(ack.result), attempt, "COMMAND_ACK");
+            tracing::info!(
+                command = id,
+                result = result_name(ack.result),
+                attempt,
+                "COMMAND_ACK"
+            );
             return Ok(ack);
         }
     }

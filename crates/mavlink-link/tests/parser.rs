@@ -1,8 +1,10 @@
 //! Framing under bad input: every kind of damage counted, no valid frame lost, no panic.
 
 use morphwing_mavlink::ardupilotmega::*;
-use morphwing_mavlink::frame::{encode_frame, Version};
-use morphwing_mavlink::{FrameCheck, FrameErrorKind, FrameParser, MavMessage, ParseEvent, RawFrame};
+use morphwing_mavlink::frame::{Version, encode_frame};
+use morphwing_mavlink::{
+    FrameCheck, FrameErrorKind, FrameParser, MavMessage, ParseEvent, RawFrame,
+};
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -71,7 +73,13 @@ fn clean_mixed_v1_v2_stream_in_any_chunking() {
     let mut want = Vec::new();
     for i in 0..50u32 {
         let v = if i % 3 == 0 { Version::V1 } else { Version::V2 };
-        let f = encode_frame(v, i as u8, 1, 1, &if i % 5 == 0 { heartbeat() } else { attitude(i) });
+        let f = encode_frame(
+            v,
+            i as u8,
+            1,
+            1,
+            &if i % 5 == 0 { heartbeat() } else { attitude(i) },
+        );
         data.extend_from_slice(f.bytes());
         want.push(f);
     }
@@ -135,26 +143,46 @@ fn each_kind_of_damage_is_counted_and_the_next_frame_survives() {
         let ev = all_events(&mut p, &data, chunk);
         assert_accounted(&ev, data.len());
         let got = frames(&ev);
-        let verified: Vec<_> = got.iter().filter(|f| f.check() == FrameCheck::Verified).cloned().collect();
+        let verified: Vec<_> = got
+            .iter()
+            .filter(|f| f.check() == FrameCheck::Verified)
+            .cloned()
+            .collect();
         assert_eq!(verified, want, "chunk {chunk}");
-        let unknown: Vec<_> = got.iter().filter(|f| f.check() == FrameCheck::UnknownMsgId).collect();
+        let unknown: Vec<_> = got
+            .iter()
+            .filter(|f| f.check() == FrameCheck::UnknownMsgId)
+            .collect();
         assert_eq!(unknown.len(), 1);
         assert_eq!(unknown[0].bytes(), &unk[..]);
         assert_eq!(unknown[0].msgid(), 60000);
         let s = p.stats();
         assert_eq!(s.crc_errors, 1, "{s:?}");
-        assert_eq!(s.truncated, 3, "mid-stream, false start, end of stream: {s:?}");
+        assert_eq!(
+            s.truncated, 3,
+            "mid-stream, false start, end of stream: {s:?}"
+        );
         assert_eq!(s.bad_length, 1, "{s:?}");
         assert_eq!(s.bad_incompat_flags, 1, "{s:?}");
         assert_eq!(s.unknown_msgid, 1);
-        assert_eq!(s.junk_runs, 2, "plain junk and the bad-incompat bytes: {s:?}");
         assert_eq!(
-            s.frame_bytes + s.unknown_bytes + s.junk_bytes + s.crc_error_bytes + s.truncated_bytes + s.bad_length_bytes,
+            s.junk_runs, 2,
+            "plain junk and the bad-incompat bytes: {s:?}"
+        );
+        assert_eq!(
+            s.frame_bytes
+                + s.unknown_bytes
+                + s.junk_bytes
+                + s.crc_error_bytes
+                + s.truncated_bytes
+                + s.bad_length_bytes,
             data.len() as u64
         );
         // The checksum error names its frame.
         let crc = ev.iter().find_map(|e| match e {
-            ParseEvent::Error(err) if matches!(err.kind, FrameErrorKind::CrcMismatch { .. }) => Some(err.clone()),
+            ParseEvent::Error(err) if matches!(err.kind, FrameErrorKind::CrcMismatch { .. }) => {
+                Some(err.clone())
+            }
             _ => None,
         });
         let crc = crc.unwrap();
@@ -180,7 +208,11 @@ fn random_bytes_never_panic_and_valid_frames_between_them_survive() {
                 }
             }
             data.extend_from_slice(&junk);
-            let v = if rng.random_bool(0.3) { Version::V1 } else { Version::V2 };
+            let v = if rng.random_bool(0.3) {
+                Version::V1
+            } else {
+                Version::V2
+            };
             let f = encode_frame(v, i as u8, 1, 1, &attitude(i + round));
             data.extend_from_slice(f.bytes());
             want.push(f);
@@ -189,7 +221,10 @@ fn random_bytes_never_panic_and_valid_frames_between_them_survive() {
         let mut p = FrameParser::new();
         let ev = all_events(&mut p, &data, chunk);
         assert_accounted(&ev, data.len());
-        let got: Vec<_> = frames(&ev).into_iter().filter(|f| f.check() == FrameCheck::Verified).collect();
+        let got: Vec<_> = frames(&ev)
+            .into_iter()
+            .filter(|f| f.check() == FrameCheck::Verified)
+            .collect();
         // Junk may, with probability ~2^-16 per candidate, form a valid frame; those are extra.
         let mut it = got.iter();
         for w in &want {

@@ -4,13 +4,15 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use morphwing_mavlink::ardupilotmega::*;
-use morphwing_mavlink::frame::{encode_frame, Version};
-use morphwing_mavlink::tlog::{TlogError, TlogErrorKind, TlogReader, TlogWriter};
 use morphwing_mavlink::MavMessage;
+use morphwing_mavlink::ardupilotmega::*;
+use morphwing_mavlink::frame::{Version, encode_frame};
+use morphwing_mavlink::tlog::{TlogError, TlogErrorKind, TlogReader, TlogWriter};
 
 fn fixture(name: &str) -> PathBuf {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/fixtures").join(name);
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/fixtures")
+        .join(name);
     assert!(
         p.exists(),
         "fixture {} is missing: the tests need ../shared/fixtures beside the repository",
@@ -23,8 +25,18 @@ fn sample(n: u32) -> (Vec<u8>, Vec<(u64, Vec<u8>)>) {
     let mut w = TlogWriter::new(Vec::new());
     let mut recs = Vec::new();
     for i in 0..n {
-        let msg = MavMessage::ATTITUDE(ATTITUDE_DATA { time_boot_ms: i, roll: i as f32, ..Default::default() });
-        let f = encode_frame(if i % 4 == 0 { Version::V1 } else { Version::V2 }, i as u8, 1, 1, &msg);
+        let msg = MavMessage::ATTITUDE(ATTITUDE_DATA {
+            time_boot_ms: i,
+            roll: i as f32,
+            ..Default::default()
+        });
+        let f = encode_frame(
+            if i % 4 == 0 { Version::V1 } else { Version::V2 },
+            i as u8,
+            1,
+            1,
+            &msg,
+        );
         // MAVProxy-style link bits in the low 2 bits.
         let ts = 1_700_000_000_000_000 + 20_000 * i as u64 + (i as u64 % 4);
         w.write_frame(ts, f.bytes()).unwrap();
@@ -58,7 +70,9 @@ fn junk_between_records_is_reported_with_its_offset_and_reading_goes_on() {
     let cut1: usize = (0..10).map(rec_len).sum();
     let cut2: usize = (0..20).map(rec_len).sum();
     let mut damaged = clean[..cut1].to_vec();
-    let junk1 = [0xFDu8, 0x01, 0x02, 0xFE, 0x33, 0x00, 0x00, 0x00, 0x00, 0x00, 0x11];
+    let junk1 = [
+        0xFDu8, 0x01, 0x02, 0xFE, 0x33, 0x00, 0x00, 0x00, 0x00, 0x00, 0x11,
+    ];
     damaged.extend_from_slice(&junk1);
     damaged.extend_from_slice(&clean[cut1..cut2]);
     // A damaged record: checksum byte flipped.
@@ -82,24 +96,43 @@ fn junk_between_records_is_reported_with_its_offset_and_reading_goes_on() {
             Err(e) => errors.push(e),
         }
     }
-    let want: Vec<_> = recs.iter().enumerate().filter(|(i, _)| *i != 20 && *i != 29).map(|(_, r)| r.1.clone()).collect();
+    let want: Vec<_> = recs
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i != 20 && *i != 29)
+        .map(|(_, r)| r.1.clone())
+        .collect();
     assert_eq!(got, want);
     assert_eq!(errors.len(), 3, "{errors:?}");
     let info: Vec<_> = errors
         .iter()
         .map(|e| match e {
-            TlogError::Damaged { offset, len, kind, .. } => (*offset, *len, *kind),
+            TlogError::Damaged {
+                offset, len, kind, ..
+            } => (*offset, *len, *kind),
             other => panic!("{other}"),
         })
         .collect();
-    assert_eq!(info[0], (cut1 as u64, junk1.len() as u64, TlogErrorKind::NotARecord));
-    assert_eq!(info[1], (bad_at as u64, bad.len() as u64, TlogErrorKind::NotARecord));
+    assert_eq!(
+        info[0],
+        (cut1 as u64, junk1.len() as u64, TlogErrorKind::NotARecord)
+    );
+    assert_eq!(
+        info[1],
+        (bad_at as u64, bad.len() as u64, TlogErrorKind::NotARecord)
+    );
     assert_eq!(info[2].0, last_rec_at as u64);
     assert_eq!(info[2].2, TlogErrorKind::TruncatedRecord);
     let msg = errors[0].to_string();
-    assert!(msg.contains("flight.tlog") && msg.contains(&format!("byte offset {cut1}")), "{msg}");
+    assert!(
+        msg.contains("flight.tlog") && msg.contains(&format!("byte offset {cut1}")),
+        "{msg}"
+    );
     let s = r.stats();
-    assert_eq!(s.records * 8 + s.frame_bytes + s.damaged_bytes, damaged.len() as u64);
+    assert_eq!(
+        s.records * 8 + s.frame_bytes + s.damaged_bytes,
+        damaged.len() as u64
+    );
 }
 
 #[test]
@@ -126,5 +159,9 @@ fn fixture_every_byte_accounted_and_counts_by_message() {
     assert_eq!(counts.get(&0), Some(&199)); // HEARTBEAT
     assert_eq!(counts.get(&30), Some(&888)); // ATTITUDE
     assert!(decoded > 20_000);
-    assert_eq!(w.finish().unwrap(), std::fs::read(&path).unwrap(), "round trip not byte-exact");
+    assert_eq!(
+        w.finish().unwrap(),
+        std::fs::read(&path).unwrap(),
+        "round trip not byte-exact"
+    );
 }
