@@ -379,7 +379,8 @@ fn main() -> Result<()> {
             println!(
                 "{}",
                 serde_json::json!({"messages": count, "seconds": dt, "msgs_per_s": count as f64 / dt,
-                    "mb_per_s": (count as f64 * size as f64) / dt / 1e6, "file_bytes": s.bytes})
+                    "mb_per_s": (count as f64 * size as f64) / dt / 1e6, "file_bytes": s.bytes,
+                    "chunks": s.io.chunks, "syncs": s.io.syncs, "sync_seconds": s.io.sync_seconds})
             );
         }
         Cmd::BenchRead { bag } => {

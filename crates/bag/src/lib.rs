@@ -32,4 +32,6 @@ pub use qos::QosProfile;
 pub use reader::{BagMessage, BagReader, MessageFilter, MessageIter, TopicSummary};
 pub use recover::{RecoveryReport, recover};
 pub use threaded::ThreadedWriter;
-pub use writer::{BagSummary, BagWriter, Compression, Schema, TopicInfo, WriterOptions};
+pub use writer::{
+    BagSummary, BagWriter, Compression, Schema, TopicInfo, WriterOptions, WriterStats,
+};

@@ -228,6 +228,28 @@ impl WriterOptions {
     }
 }
 
+/// I/O counters of a writer.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct WriterStats {
+    /// Chunks written.
+    pub chunks: u64,
+    /// Bytes written to storage files.
+    pub bytes: u64,
+    /// `fdatasync` calls made at flushes.
+    pub syncs: u64,
+    /// Time spent in those calls, s.
+    pub sync_seconds: f64,
+}
+
+impl WriterStats {
+    fn add(&mut self, o: &WriterStats) {
+        self.chunks += o.chunks;
+        self.bytes += o.bytes;
+        self.syncs += o.syncs;
+        self.sync_seconds += o.sync_seconds;
+    }
+}
+
 /// What a closed bag holds.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct BagSummary {
@@ -239,6 +261,8 @@ pub struct BagSummary {
     pub bytes: u64,
     /// The metadata written to `metadata.yaml`.
     pub metadata: BagMetadata,
+    /// I/O counters.
+    pub io: WriterStats,
 }
 
 struct TopicState {
@@ -255,6 +279,60 @@ struct PendingChunk {
     messages: u64,
     index: BTreeMap<u16, Vec<(u64, u64)>>,
     oldest: Option<Instant>,
+}
+
+/// Append complete records (`parts`, in order) with vectored writes; on failure cut the file
+/// back to the last complete record so that it stays a valid MCAP prefix.
+fn append_parts(
+    file: &mut File,
+    path: &Path,
+    written: &mut u64,
+    unsynced: &mut bool,
+    parts: &[&[u8]],
+) -> Result<()> {
+    let total: usize = parts.iter().map(|p| p.len()).sum();
+    let mut done = 0usize;
+    while done < total {
+        // Slices of what is left.
+        let mut skip = done;
+        let mut iov = Vec::with_capacity(parts.len());
+        for p in parts {
+            if skip >= p.len() {
+                skip -= p.len();
+                continue;
+            }
+            iov.push(std::io::IoSlice::new(&p[skip..]));
+            skip = 0;
+        }
+        match file.write_vectored(&iov) {
+            Ok(0) => {
+                let e = std::io::Error::new(std::io::ErrorKind::WriteZero, "write returned 0");
+                let _ = file.set_len(*written);
+                let _ = file.seek(SeekFrom::Start(*written));
+                return Err(BagError::io_at(
+                    path,
+                    format!("write at byte {}", *written),
+                    *written,
+                    e,
+                ));
+            }
+            Ok(n) => done += n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => {
+                let _ = file.set_len(*written);
+                let _ = file.seek(SeekFrom::Start(*written));
+                return Err(BagError::io_at(
+                    path,
+                    format!("write at byte {}", *written + done as u64),
+                    *written,
+                    e,
+                ));
+            }
+        }
+    }
+    *written += total as u64;
+    *unsynced = true;
+    Ok(())
 }
 
 /// One MCAP file being written.
@@ -277,6 +355,7 @@ struct FileWriter {
     scratch: Vec<u8>,
     out: Vec<u8>,
     unsynced: bool,
+    io: WriterStats,
     start: u64,
     end: u64,
     messages: u64,
@@ -316,6 +395,7 @@ impl FileWriter {
             scratch: Vec::new(),
             out: Vec::new(),
             unsynced: false,
+            io: WriterStats::default(),
             start: u64::MAX,
             end: 0,
             messages: 0,
@@ -335,27 +415,24 @@ impl FileWriter {
 
     /// Append complete records; on failure cut the file back to the last complete record.
     fn append(&mut self, bytes: &[u8]) -> Result<()> {
-        if let Err(e) = self.file.write_all(bytes) {
-            let _ = self.file.set_len(self.written);
-            let _ = self.file.seek(SeekFrom::Start(self.written));
-            return Err(BagError::io_at(
-                &self.path,
-                format!("write at byte {}", self.written),
-                self.written,
-                e,
-            ));
-        }
-        self.written += bytes.len() as u64;
-        self.unsynced = true;
-        Ok(())
+        append_parts(
+            &mut self.file,
+            &self.path,
+            &mut self.written,
+            &mut self.unsynced,
+            &[bytes],
+        )
     }
 
     fn sync(&mut self) -> Result<()> {
         if self.unsynced {
+            let t = Instant::now();
             self.file
                 .sync_data()
                 .map_err(|e| BagError::io_at(&self.path, "fdatasync", self.written, e))?;
             self.unsynced = false;
+            self.io.syncs += 1;
+            self.io.sync_seconds += t.elapsed().as_secs_f64();
         }
         Ok(())
     }
@@ -512,24 +589,29 @@ impl FileWriter {
             }
         };
         let comp = self.compression.as_mcap_str();
-        let out = &mut self.out;
-        out.clear();
         let chunk_start = self.written;
-        mcap::put_record(out, mcap::op::CHUNK, |b| {
+        // Chunk record prefix and fixed fields, then the records, then the message indexes:
+        // written with one vectored write, without copying the records again.
+        let mut head = Vec::with_capacity(64);
+        {
             use mcap::Enc;
-            b.put_u64(self.chunk.start);
-            b.put_u64(self.chunk.end);
-            b.put_u64(raw.len() as u64);
-            b.put_u32(crc);
-            b.put_str(comp);
-            b.put_u64(compressed.len() as u64);
-            b.extend_from_slice(compressed);
-        });
-        let chunk_length = out.len() as u64;
+            let content_len = 8 + 8 + 8 + 4 + 4 + comp.len() as u64 + 8 + compressed.len() as u64;
+            head.put_u8(mcap::op::CHUNK);
+            head.put_u64(content_len);
+            head.put_u64(self.chunk.start);
+            head.put_u64(self.chunk.end);
+            head.put_u64(raw.len() as u64);
+            head.put_u32(crc);
+            head.put_str(comp);
+            head.put_u64(compressed.len() as u64);
+        }
+        let chunk_length = head.len() as u64 + compressed.len() as u64;
+        let tail = &mut self.out;
+        tail.clear();
         let mut offsets = BTreeMap::new();
         for (ch, entries) in &self.chunk.index {
-            offsets.insert(*ch, chunk_start + out.len() as u64);
-            mcap::put_message_index(out, *ch, entries);
+            offsets.insert(*ch, chunk_start + chunk_length + tail.len() as u64);
+            mcap::put_message_index(tail, *ch, entries);
         }
         let ci = ChunkIndex {
             message_start_time: self.chunk.start,
@@ -537,17 +619,21 @@ impl FileWriter {
             chunk_start_offset: chunk_start,
             chunk_length,
             message_index_offsets: offsets,
-            message_index_length: out.len() as u64 - chunk_length,
+            message_index_length: tail.len() as u64,
             compression: comp.to_string(),
             compressed_size: compressed.len() as u64,
             uncompressed_size: raw.len() as u64,
         };
-        let out = std::mem::take(&mut self.out);
-        let r = self.append(&out);
-        self.out = out;
-        r?;
+        append_parts(
+            &mut self.file,
+            &self.path,
+            &mut self.written,
+            &mut self.unsynced,
+            &[&head, compressed, tail],
+        )?;
         self.chunk_indexes.push(ci);
         self.stats.chunk_count += 1;
+        self.io.chunks += 1;
         let mut records = std::mem::take(&mut self.chunk.records);
         records.clear();
         self.chunk = PendingChunk {
@@ -635,6 +721,7 @@ pub struct BagWriter {
     end: u64,
     messages: u64,
     closed: bool,
+    io_done: WriterStats,
 }
 
 fn sync_dir(dir: &Path) {
@@ -705,6 +792,7 @@ impl BagWriter {
             end: 0,
             messages: 0,
             closed: false,
+            io_done: WriterStats::default(),
         };
         w.open_file()?;
         Ok(w)
@@ -734,7 +822,9 @@ impl BagWriter {
         for t in &self.topics {
             f.add_topic(&t.info)?;
         }
-        f.sync()?;
+        if self.opts.sync {
+            f.sync()?;
+        }
         self.file = Some(f);
         Ok(())
     }
@@ -875,6 +965,17 @@ impl BagWriter {
         Ok(())
     }
 
+    /// I/O counters so far (bytes of finished files count up to their summary).
+    pub fn stats(&self) -> WriterStats {
+        let mut s = self.io_done;
+        if let Some(f) = &self.file {
+            let mut io = f.io;
+            io.bytes = f.written;
+            s.add(&io);
+        }
+        s
+    }
+
     /// How long the oldest message not yet written to the file has waited.
     pub fn pending_age(&self) -> Option<Duration> {
         self.file
@@ -927,6 +1028,9 @@ impl BagWriter {
         let rel = self.rel_name(self.done_files.len());
         let info = f.file_info(&rel);
         let md = self.metadata_with_current(Some(&f));
+        let mut io = f.io;
+        io.bytes = f.written;
+        self.io_done.add(&io);
         let bytes = match f.finish(&md) {
             Ok(b) => b,
             Err(e) => {
@@ -959,6 +1063,9 @@ impl BagWriter {
         let rel = self.rel_name(self.done_files.len());
         let info = f.file_info(&rel);
         let md = self.metadata_with_current(Some(&f));
+        let mut io = f.io;
+        io.bytes = f.written;
+        self.io_done.add(&io);
         let bytes = f.finish(&md)?;
         self.done_bytes += bytes;
         self.done_files.push(info);
@@ -973,6 +1080,7 @@ impl BagWriter {
                 .collect(),
             bytes: self.done_bytes,
             metadata: md,
+            io: self.io_done,
         })
     }
 }
