@@ -1,0 +1,500 @@
+"""The simulated UAV (morphwing_uav_sim) against pymavlink as the independent MAVLink peer.
+
+Builds `cargo build --release -p morphwing_uav_sim --examples` once and runs the example binary
+`uav_sim` (what `morphwing node uav-sim` runs) on localhost ports. Run with
+`. tests/setup-env.sh && pytest tests/uavsim`.
+"""
+
+import math
+import os
+import signal
+import socket
+import struct
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
+
+# Not resolved: the repository is the one this file was found in (symlinked checkouts included).
+REPO = Path(os.path.abspath(__file__)).parent.parent.parent
+G = 9.80665
+
+# Default stream rates of the vehicle (nodes/uav-sim/src/streams.rs), Hz.
+DEFAULT_RATES = {
+    "HEARTBEAT": 1,
+    "SYS_STATUS": 2,
+    "SYSTEM_TIME": 1,
+    "GPS_RAW_INT": 5,
+    "SCALED_IMU": 50,
+    "SCALED_PRESSURE": 10,
+    "ATTITUDE": 25,
+    "ATTITUDE_QUATERNION": 25,
+    "LOCAL_POSITION_NED": 10,
+    "GLOBAL_POSITION_INT": 10,
+    "VFR_HUD": 10,
+    "HIGHRES_IMU": 50,
+    "BATTERY_STATUS": 1,
+}
+
+
+@pytest.fixture(scope="session")
+def uav_sim_bin():
+    target = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
+    cmd = ["cargo", "build", "--release", "-p", "morphwing_uav_sim", "--examples"]
+    try:
+        r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=3000)
+    except FileNotFoundError:
+        pytest.fail("cargo is not on PATH: cannot build the uav-sim example binary")
+    if r.returncode != 0:
+        pytest.fail(f"`{' '.join(cmd)}` failed in {REPO}:\n{r.stderr[-4000:]}")
+    binary = target / "release" / "examples" / "uav_sim"
+    if not binary.exists():
+        pytest.fail(f"the build succeeded but {binary} does not exist")
+    return binary
+
+
+def free_port(kind=socket.SOCK_DGRAM):
+    s = socket.socket(socket.AF_INET, kind)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+class Sim:
+    """A running uav_sim process with its log in a temporary file."""
+
+    def __init__(self, binary, *args):
+        self.log = tempfile.NamedTemporaryFile(prefix="uav_sim_", suffix=".log", delete=False)
+        self.proc = subprocess.Popen([str(binary), *args], stdout=self.log, stderr=self.log)
+
+    def log_text(self):
+        self.log.flush()
+        return Path(self.log.name).read_text(errors="replace")
+
+    def stop(self):
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
+@pytest.fixture
+def start_sim(uav_sim_bin):
+    sims = []
+
+    def start(*args):
+        s = Sim(uav_sim_bin, *args)
+        sims.append(s)
+        return s
+
+    yield start
+    for s in sims:
+        s.stop()
+
+
+def gcs_udp(port):
+    """pymavlink as a ground station sending to the vehicle's udpin port."""
+    conn = mavutil.mavlink_connection(
+        f"udpout:127.0.0.1:{port}", source_system=255, source_component=190, dialect="ardupilotmega"
+    )
+    return conn
+
+
+def hello(conn):
+    conn.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+
+
+def collect(conn, seconds, keep_alive=True):
+    """All messages received for `seconds` of wall time (sending a GCS heartbeat every second)."""
+    out = []
+    end = time.monotonic() + seconds
+    next_hb = 0.0
+    while time.monotonic() < end:
+        if keep_alive and time.monotonic() >= next_hb:
+            hello(conn)
+            next_hb = time.monotonic() + 1.0
+        m = conn.recv_match(blocking=True, timeout=0.1)
+        if m is not None and m.get_type() != "BAD_DATA":
+            out.append(m)
+    return out
+
+
+def wait_for(conn, mtype, timeout, cond=lambda m: True, keep_alive=True):
+    end = time.monotonic() + timeout
+    next_hb = 0.0
+    while time.monotonic() < end:
+        if keep_alive and time.monotonic() >= next_hb:
+            hello(conn)
+            next_hb = time.monotonic() + 1.0
+        m = conn.recv_match(type=mtype, blocking=True, timeout=0.1)
+        if m is not None and cond(m):
+            return m
+    return None
+
+
+def drain(conn):
+    """Discards what is already queued (sent before a rate change took effect)."""
+    while conn.recv_match(blocking=False) is not None:
+        pass
+
+
+def vehicle_time_s(m):
+    if hasattr(m, "time_boot_ms"):
+        return m.time_boot_ms / 1000.0
+    if hasattr(m, "time_usec"):
+        return m.time_usec / 1e6
+    return None
+
+
+def rate_on_vehicle_clock(msgs, mtype):
+    ts = [vehicle_time_s(m) for m in msgs if m.get_type() == mtype]
+    ts = [t for t in ts if t is not None]
+    if len(ts) < 3:
+        return None
+    return (len(ts) - 1) / (ts[-1] - ts[0])
+
+
+def command_ack(conn, command, params, timeout=5.0):
+    p = list(params) + [0.0] * (7 - len(params))
+    conn.mav.command_long_send(1, 1, command, 0, *p)
+    return wait_for(conn, "COMMAND_ACK", timeout, lambda m: m.command == command)
+
+
+# ----------------------------------------------------------------------------------------------
+
+
+def test_udpin_heartbeat_and_every_message_at_its_rate(start_sim):
+    port = free_port()
+    sim = start_sim("--url", f"udpin:127.0.0.1:{port}", "--start", "immediately")
+    conn = gcs_udp(port)
+    hb = wait_for(conn, "HEARTBEAT", 15)
+    assert hb is not None, "no HEARTBEAT from uav-sim over udpin:\n" + sim.log_text()
+    assert hb.get_srcSystem() == 1 and hb.get_srcComponent() == 1
+    assert hb.type == mav.MAV_TYPE_FIXED_WING
+    assert hb.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA
+    assert hb.mavlink_version == 3
+    assert hb.base_mode & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    t0 = time.monotonic()
+    msgs = collect(conn, 6.0)
+    wall = time.monotonic() - t0
+    for name, hz in DEFAULT_RATES.items():
+        got = [m for m in msgs if m.get_type() == name]
+        assert got, f"no {name} received in {wall:.1f} s"
+        # Wall-clock rate, generous (the machine is shared).
+        wall_rate = len(got) / wall
+        assert 0.6 * hz <= wall_rate <= 1.4 * hz + 0.5, f"{name}: {wall_rate:.2f} Hz on the wall clock, want {hz}"
+        # On the vehicle's own clock the schedule is exact.
+        r = rate_on_vehicle_clock(msgs, name)
+        if r is not None:
+            assert abs(r - hz) <= 0.05 * hz + 0.05, f"{name}: {r:.3f} Hz on the vehicle clock, want {hz}"
+    # MAVLink 2 framing throughout, unsigned.
+    assert all(m.get_msgbuf()[0] == 0xFD and m.get_msgbuf()[2] == 0 for m in msgs)
+
+
+def test_tcpin_serves_a_pymavlink_client(start_sim):
+    port = free_port(socket.SOCK_STREAM)
+    sim = start_sim("--url", f"tcpin:127.0.0.1:{port}", "--start", "immediately")
+    conn = None
+    end = time.monotonic() + 20
+    while conn is None and time.monotonic() < end:
+        try:
+            conn = mavutil.mavlink_connection(
+                f"tcp:127.0.0.1:{port}", source_system=255, source_component=190, dialect="ardupilotmega",
+                retries=0,
+            )
+        except Exception:
+            time.sleep(0.2)
+    assert conn is not None, "could not connect to tcpin:\n" + sim.log_text()
+    hb = wait_for(conn, "HEARTBEAT", 10)
+    assert hb is not None and hb.type == mav.MAV_TYPE_FIXED_WING, sim.log_text()
+    msgs = collect(conn, 2.5)
+    types = {m.get_type() for m in msgs}
+    for name in ["ATTITUDE", "HIGHRES_IMU", "SCALED_IMU", "GLOBAL_POSITION_INT", "VFR_HUD", "SYS_STATUS"]:
+        assert name in types, f"{name} missing over TCP"
+    # Commands work over TCP too.
+    ack = command_ack(conn, mav.MAV_CMD_REQUEST_MESSAGE, [mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION])
+    assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
+    av = wait_for(conn, "AUTOPILOT_VERSION", 5)
+    assert av is not None and av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+
+
+def test_set_message_interval_changes_the_rate(start_sim):
+    port = free_port()
+    start_sim("--url", f"udpin:127.0.0.1:{port}", "--start", "immediately")
+    conn = gcs_udp(port)
+    assert wait_for(conn, "HEARTBEAT", 15) is not None
+    att = mavutil.mavlink.MAVLINK_MSG_ID_ATTITUDE
+    # 5 Hz.
+    ack = command_ack(conn, mav.MAV_CMD_SET_MESSAGE_INTERVAL, [att, 200000])
+    assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
+    time.sleep(0.3)
+    drain(conn)
+    msgs = collect(conn, 3.0)
+    r = rate_on_vehicle_clock(msgs, "ATTITUDE")
+    assert r is not None and abs(r - 5.0) < 0.3, f"ATTITUDE at {r} Hz after asking for 5 Hz"
+    # The others keep their rates.
+    r_imu = rate_on_vehicle_clock(msgs, "HIGHRES_IMU")
+    assert r_imu is not None and abs(r_imu - 50.0) < 2.5
+    # GET_MESSAGE_INTERVAL reports it.
+    conn.mav.command_long_send(1, 1, mav.MAV_CMD_GET_MESSAGE_INTERVAL, 0, att, 0, 0, 0, 0, 0, 0)
+    mi = wait_for(conn, "MESSAGE_INTERVAL", 5, lambda m: m.message_id == att)
+    assert mi is not None and mi.interval_us == 200000
+    # -1 stops it.
+    ack = command_ack(conn, mav.MAV_CMD_SET_MESSAGE_INTERVAL, [att, -1])
+    assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
+    time.sleep(0.3)
+    drain(conn)
+    msgs = collect(conn, 1.5)
+    assert not [m for m in msgs if m.get_type() == "ATTITUDE"], "ATTITUDE still sent after interval -1"
+    # 0 restores the default (25 Hz).
+    ack = command_ack(conn, mav.MAV_CMD_SET_MESSAGE_INTERVAL, [att, 0])
+    assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
+    time.sleep(0.3)
+    drain(conn)
+    r = rate_on_vehicle_clock(collect(conn, 2.0), "ATTITUDE")
+    assert r is not None and abs(r - 25.0) < 1.5
+    # A message the vehicle does not stream: FAILED, as ArduPilot answers.
+    ack = command_ack(conn, mav.MAV_CMD_SET_MESSAGE_INTERVAL, [mavutil.mavlink.MAVLINK_MSG_ID_RC_CHANNELS, 100000])
+    assert ack is not None and ack.result == mav.MAV_RESULT_FAILED
+
+
+def test_request_data_stream_sets_ardupilot_stream_groups(start_sim):
+    port = free_port()
+    start_sim("--url", f"udpin:127.0.0.1:{port}", "--start", "immediately")
+    conn = gcs_udp(port)
+    assert wait_for(conn, "HEARTBEAT", 15) is not None
+    conn.mav.request_data_stream_send(1, 1, mav.MAV_DATA_STREAM_EXTRA1, 2, 1)
+    conn.mav.request_data_stream_send(1, 1, mav.MAV_DATA_STREAM_POSITION, 0, 0)
+    time.sleep(0.5)
+    drain(conn)
+    msgs = collect(conn, 3.0)
+    for name in ["ATTITUDE", "ATTITUDE_QUATERNION"]:
+        r = rate_on_vehicle_clock(msgs, name)
+        assert r is not None and abs(r - 2.0) < 0.2, f"{name} at {r} Hz after EXTRA1 = 2 Hz"
+    types = [m.get_type() for m in msgs]
+    assert "GLOBAL_POSITION_INT" not in types and "LOCAL_POSITION_NED" not in types
+    assert "HIGHRES_IMU" in types and "HEARTBEAT" in types
+
+
+def test_gripper_release_is_acked_and_announced(start_sim):
+    port = free_port()
+    sim = start_sim("--url", f"udpin:127.0.0.1:{port}", "--start", "immediately")
+    conn = gcs_udp(port)
+    assert wait_for(conn, "HEARTBEAT", 15) is not None
+    # Wrong gripper instance or action: DENIED, nothing released.
+    ack = command_ack(conn, mav.MAV_CMD_DO_GRIPPER, [2, 0])
+    assert ack is not None and ack.result == mav.MAV_RESULT_DENIED
+    ack = command_ack(conn, mav.MAV_CMD_DO_GRIPPER, [1, 1])
+    assert ack is not None and ack.result == mav.MAV_RESULT_DENIED
+    before = wait_for(conn, "SYSTEM_TIME", 3)
+    assert before is not None
+    ack = command_ack(conn, mav.MAV_CMD_DO_GRIPPER, [1, 0])
+    assert ack is not None, "no COMMAND_ACK for MAV_CMD_DO_GRIPPER:\n" + sim.log_text()
+    assert ack.result == mav.MAV_RESULT_ACCEPTED
+    assert ack.target_system == 255 and ack.target_component == 190
+    rel = wait_for(conn, "NAMED_VALUE_INT", 5, lambda m: m.name == "WING_REL")
+    assert rel is not None and rel.value == 1
+    assert rel.time_boot_ms >= before.time_boot_ms
+    # Announced again every second with the same release instant, and a STATUSTEXT NOTICE.
+    msgs = collect(conn, 3.5)
+    again = [m for m in msgs if m.get_type() == "NAMED_VALUE_INT" and m.name == "WING_REL"]
+    assert len(again) >= 2 and all(m.time_boot_ms == rel.time_boot_ms for m in again)
+    texts = [m for m in msgs if m.get_type() == "STATUSTEXT"]
+    notice = [m for m in texts if "Wing released" in m.text]
+    # The STATUSTEXT may have come before the first WING_REL was read; check the log otherwise.
+    assert notice or "wing released" in sim.log_text()
+    if notice:
+        assert notice[0].severity == mav.MAV_SEVERITY_NOTICE
+    # A second release: DENIED.
+    ack = command_ack(conn, mav.MAV_CMD_DO_GRIPPER, [1, 0])
+    assert ack is not None and ack.result == mav.MAV_RESULT_DENIED
+
+
+def test_every_command_gets_an_ack(start_sim):
+    port = free_port()
+    start_sim("--url", f"udpin:127.0.0.1:{port}", "--start", "immediately")
+    conn = gcs_udp(port)
+    assert wait_for(conn, "HEARTBEAT", 15) is not None
+    # Known to the dialect but not implemented.
+    ack = command_ack(conn, mav.MAV_CMD_DO_SET_SERVO, [5, 1500])
+    assert ack is not None and ack.result == mav.MAV_RESULT_UNSUPPORTED
+    # Not in the dialect at all: answered from the raw frame.
+    ack = command_ack(conn, 45678, [1])
+    assert ack is not None and ack.result == mav.MAV_RESULT_UNSUPPORTED
+    # Addressed to another system: ignored.
+    conn.mav.command_long_send(42, 1, mav.MAV_CMD_DO_SET_SERVO, 0, 0, 0, 0, 0, 0, 0, 0)
+    assert wait_for(conn, "COMMAND_ACK", 1.5) is None
+    # Arming on the ground is accepted and shows in the heartbeat.
+    ack = command_ack(conn, mav.MAV_CMD_COMPONENT_ARM_DISARM, [1])
+    assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
+    hb = wait_for(conn, "HEARTBEAT", 3, lambda m: m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+    assert hb is not None
+    # TIMESYNC is answered.
+    conn.mav.timesync_send(0, 123456789)
+    ts = wait_for(conn, "TIMESYNC", 3, lambda m: m.tc1 != 0)
+    assert ts is not None and ts.ts1 == 123456789
+
+
+def test_scaled_imu_milli_g_matches_highres_imu(start_sim):
+    port = free_port()
+    start_sim("--url", f"udpin:127.0.0.1:{port}", "--start", "immediately")
+    conn = gcs_udp(port)
+    # From rest (the default profile idles 2 s) into the ground run.
+    msgs = collect(conn, 4.0)
+    hi = {m.time_usec // 1000: m for m in msgs if m.get_type() == "HIGHRES_IMU"}
+    sc = {m.time_boot_ms: m for m in msgs if m.get_type() == "SCALED_IMU"}
+    pairs = [(sc[t], hi[t]) for t in sc if t in hi]
+    assert len(pairs) > 50
+    for s, h in pairs:
+        for axis in "xyz":
+            mg = getattr(s, axis + "acc")
+            ms2 = getattr(h, axis + "acc")
+            # ArduPilot's scaling: milli-g = a * 1000 / 9.80665, rounded.
+            assert abs(mg - ms2 * 1000.0 / G) <= 0.51, (axis, mg, ms2)
+        assert abs(s.xgyro - h.xgyro * 1000.0) <= 0.51
+    # At rest on the wheels: z = -1 g in FRD.
+    rest = [s for s, h in pairs if abs(h.xacc) < 1e-6]
+    assert rest and all(s.zacc == -1000 for s in rest)
+
+
+def test_default_profile_telemetry_from_a_batch_tlog(uav_sim_bin, tmp_path):
+    import numpy as np
+    from scipy.integrate import cumulative_trapezoid
+
+    tlog = tmp_path / "flight.tlog"
+    r = subprocess.run([str(uav_sim_bin), "--batch-tlog", str(tlog)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    # The file is a MAVProxy .tlog: 8-byte big-endian us timestamps before every frame.
+    raw = tlog.read_bytes()
+    (t_first,) = struct.unpack(">Q", raw[:8])
+    assert raw[8] == 0xFD and 1.7e15 < t_first < 2.0e15
+    conn = mavutil.mavlink_connection(str(tlog), dialect="ardupilotmega")
+    hi, gpi, modes, rel, texts, hbs = [], [], [], [], [], []
+    while True:
+        m = conn.recv_match(blocking=False)
+        if m is None:
+            break
+        t = m.get_type()
+        if t == "HIGHRES_IMU":
+            hi.append((m.time_usec / 1e6, -m.zacc / G))
+        elif t == "GLOBAL_POSITION_INT":
+            gpi.append(m)
+        elif t == "HEARTBEAT":
+            hbs.append(m)
+            if not modes or modes[-1] != m.custom_mode:
+                modes.append(m.custom_mode)
+        elif t == "NAMED_VALUE_INT" and m.name == "WING_REL":
+            rel.append(m)
+        elif t == "STATUSTEXT":
+            texts.append(m.text)
+    nz = np.array([v for _, v in hi])
+    t_hi = np.array([t for t, _ in hi])
+    assert abs(nz.max() - 2.5) <= 0.05 and abs(nz.min() + 1.0) <= 0.05
+    # Plateaus of at least 0.5 s at the 50 Hz IMU rate.
+    for target in (2.5, -1.0):
+        near = np.abs(nz - target) <= 0.05
+        best = run = 0
+        for k in near:
+            run = run + 1 if k else 0
+            best = max(best, run)
+        assert best / 50.0 >= 0.5, f"plateau at {target} g lasts {best / 50.0} s"
+    # The release: announced 6 times (at once, then every second for 5 s) with its instant.
+    assert len(rel) == 6 and len({m.time_boot_ms for m in rel}) == 1
+    t_rel = rel[0].time_boot_ms / 1000.0
+    window = np.abs(nz[(t_hi >= t_rel - 0.4) & (t_hi <= t_rel + 1.0)])
+    assert window.size > 60 and window.max() < 0.2, "the wing must be released unloaded"
+    assert "Wing released" in texts and "Flight test complete" in texts
+    # ArduPlane modes: MANUAL on the ground, TAKEOFF, AUTO, FBWA for the overload, AUTO to land.
+    assert modes[:3] == [0, 13, 10] and 5 in modes and modes[-1] == 10
+    assert hbs[-1].base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED == 0
+    assert any(h.system_status == mav.MAV_STATE_ACTIVE for h in hbs)
+    # Frames: integrating GLOBAL_POSITION_INT's NED velocity (scipy) reproduces its position.
+    t = np.array([m.time_boot_ms / 1000.0 for m in gpi])
+    vn = np.array([m.vx / 100.0 for m in gpi])
+    ve = np.array([m.vy / 100.0 for m in gpi])
+    vd = np.array([m.vz / 100.0 for m in gpi])
+    lat0, lon0 = gpi[0].lat * 1e-7, gpi[0].lon * 1e-7
+    north = (np.array([m.lat for m in gpi]) * 1e-7 - lat0) * math.radians(1) * 6_356_752.0 / (1 - 0.00669438 * math.sin(math.radians(lat0)) ** 2) ** 1.5
+    east = (np.array([m.lon for m in gpi]) * 1e-7 - lon0) * math.radians(1) * 6_378_137.0 / math.sqrt(1 - 0.00669438 * math.sin(math.radians(lat0)) ** 2) * math.cos(math.radians(lat0))
+    up = np.array([m.relative_alt / 1000.0 for m in gpi])
+    n_int = cumulative_trapezoid(vn, t, initial=0)
+    e_int = cumulative_trapezoid(ve, t, initial=0)
+    u_int = -cumulative_trapezoid(vd, t, initial=0)
+    assert np.abs(east).max() > 300 and np.abs(north).max() > 100, "the flight must go somewhere"
+    assert np.abs(n_int - north).max() < 5.0
+    assert np.abs(e_int - east).max() < 5.0
+    assert np.abs(u_int - up).max() < 2.0
+
+
+def test_waits_for_a_ground_station_then_flies(start_sim):
+    port = free_port()
+    start_sim("--url", f"udpin:127.0.0.1:{port}", "--speedup", "5")
+    conn = gcs_udp(port)
+    # Our first heartbeat registers us as a peer and starts the flight.
+    st = wait_for(conn, "STATUSTEXT", 15, lambda m: "Flight test started" in m.text)
+    assert st is not None
+    armed = wait_for(conn, "HEARTBEAT", 10, lambda m: m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+    assert armed is not None
+
+
+def test_sits_on_the_runway_without_a_ground_station(start_sim):
+    port = free_port()
+    # udpout: the vehicle sends to us, but we never send anything back.
+    listener = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", dialect="ardupilotmega")
+    start_sim("--url", f"udpout:127.0.0.1:{port}", "--speedup", "10")
+    msgs = collect(listener, 3.0, keep_alive=False)
+    hbs = [m for m in msgs if m.get_type() == "HEARTBEAT"]
+    assert len(hbs) >= 10, "udpout must stream without being asked"
+    assert all(h.custom_mode == 0 and h.system_status == mav.MAV_STATE_STANDBY for h in hbs)
+    assert all(not h.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED for h in hbs)
+
+
+def test_exit_after_landing_exits_zero(start_sim):
+    port = free_port()
+    listener = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", dialect="ardupilotmega")
+    sim = start_sim(
+        "--url", f"udpout:127.0.0.1:{port}", "--start", "immediately", "--speedup", "40",
+        "--exit-after-landing", "--linger", "1",
+    )
+    texts = []
+    end = time.monotonic() + 30
+    while sim.proc.poll() is None and time.monotonic() < end:
+        m = listener.recv_match(type="STATUSTEXT", blocking=True, timeout=0.2)
+        if m is not None:
+            texts.append(m.text)
+    assert sim.proc.poll() == 0, "uav-sim did not exit 0 after the landing:\n" + sim.log_text()
+    assert "Flight test complete" in texts
+
+
+def test_sigterm_stops_cleanly(start_sim):
+    port = free_port()
+    sim = start_sim("--url", f"udpin:127.0.0.1:{port}")
+    time.sleep(1.0)
+    assert sim.proc.poll() is None
+    sim.proc.send_signal(signal.SIGTERM)
+    assert sim.proc.wait(timeout=10) == 0
+    assert "SIGTERM" in sim.log_text()
+
+
+def test_bad_arguments_fail_with_a_clear_message(uav_sim_bin, tmp_path):
+    r = subprocess.run([str(uav_sim_bin), "--url", "udpin:localhost"], capture_output=True, text=True, timeout=30)
+    assert r.returncode != 0 and "udpin:localhost" in r.stderr and "PORT" in r.stderr
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("steps:\n  - arm\n  - takeoff: { heading_deg: 90, rotate_speed: 14 }\n  - land: {}\n")
+    r = subprocess.run([str(uav_sim_bin), "--url", "udpin:127.0.0.1:1", "--profile", str(bad)],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode != 0
+    assert f"{bad}:3:" in r.stderr and "rotate_speed" in r.stderr, r.stderr
+    r = subprocess.run([str(uav_sim_bin), "--url", "udpin:127.0.0.1:1", "--rate", "NOPE=3"],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode != 0 and "NOPE" in r.stderr
