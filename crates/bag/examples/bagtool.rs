@@ -298,7 +298,18 @@ fn main() -> Result<()> {
                 n += 1;
             }
             let s = w.close()?;
-            eprintln!("wrote {n} messages, {} bytes", s.bytes);
+            eprintln!(
+                "wrote {n} messages, {} bytes, {} chunks, {} fdatasync totalling {:.1} ms (mean {:.2} ms)",
+                s.bytes,
+                s.io.chunks,
+                s.io.syncs,
+                s.io.sync_seconds * 1e3,
+                if s.io.syncs > 0 {
+                    s.io.sync_seconds * 1e3 / s.io.syncs as f64
+                } else {
+                    0.0
+                }
+            );
         }
         Cmd::Read { bag, topics } => {
             let r = BagReader::open(&bag)?;

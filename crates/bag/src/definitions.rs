@@ -89,7 +89,12 @@ type Spec = (String, BTreeSet<String>);
 pub struct DefinitionSource {
     prefixes: Vec<PathBuf>,
     cache: HashMap<(Format, String), Option<Spec>>,
+    known: Option<KnownDefinitions>,
 }
+
+/// A lookup of built-in definition texts (full `ros2msg` text with dependencies), e.g.
+/// `morphwing_msgs::definition_for`.
+pub type KnownDefinitions = fn(&str) -> Option<&'static str>;
 
 #[derive(Debug)]
 enum Miss {
@@ -111,7 +116,14 @@ impl DefinitionSource {
         DefinitionSource {
             prefixes,
             cache: HashMap::new(),
+            known: None,
         }
+    }
+
+    /// Consult `known` first (types compiled into the program), then the prefixes.
+    pub fn with_known(mut self, known: KnownDefinitions) -> DefinitionSource {
+        self.known = Some(known);
+        self
     }
 
     fn load(
@@ -183,6 +195,12 @@ impl DefinitionSource {
 
     /// The schema for a type, or `None` when no definition was found.
     pub fn find(&mut self, type_name: &str) -> Option<Schema> {
+        if let Some(text) = self.known.and_then(|k| k(type_name)) {
+            return Some(Schema {
+                encoding: "ros2msg".into(),
+                text: text.to_string(),
+            });
+        }
         // Service event topics carry the service's definition (SequentialWriter::create_topic).
         let root = if type_name.contains("/srv/") && type_name.ends_with("_Event") {
             type_name.trim_end_matches("_Event").to_string()

@@ -83,6 +83,12 @@ pub struct TopicSummary {
 }
 
 impl TopicSummary {
+    /// Whether the topic was latched: the player's QoS is transient local, so the last message
+    /// should be re-sent to late joiners (and at every loop).
+    pub fn is_latched(&self) -> bool {
+        self.playback_qos().0.durability == qos::Durability::TransientLocal
+    }
+
     /// The publisher QoS rosbag2's player would use (see [`qos::adapt_offer_to_recorded_offers`]).
     pub fn playback_qos(&self) -> (QosProfile, bool) {
         qos::adapt_offer_to_recorded_offers(&self.offered_qos_profiles)
@@ -1315,6 +1321,13 @@ impl BagReader {
 
 // ---- merge iterator ----------------------------------------------------------------------------
 
+fn block_bytes(b: &Block) -> u64 {
+    match &b.kind {
+        BlockKind::Chunk { record_len, .. } => *record_len,
+        BlockKind::Loose { end_offset } => end_offset - b.offset,
+    }
+}
+
 enum Event {
     Block { file: usize, block: usize },
     Damage { file: usize, damage: usize },
@@ -1340,6 +1353,8 @@ pub struct MessageIter {
     wanted: Option<Vec<HashSet<u16>>>,
     start: Option<u64>,
     end: Option<u64>,
+    bytes_read: u64,
+    bytes_total: u64,
 }
 
 impl MessageIter {
@@ -1388,6 +1403,15 @@ impl MessageIter {
             }
         }
         events.sort_by_key(|e| e.0);
+        let bytes_total = events
+            .iter()
+            .filter_map(|(_, e)| match e {
+                Event::Block { file, block } => {
+                    Some(block_bytes(&inner.files[*file].blocks[*block]))
+                }
+                Event::Damage { .. } => None,
+            })
+            .sum();
         MessageIter {
             inner,
             events,
@@ -1399,13 +1423,26 @@ impl MessageIter {
             wanted,
             start: filter.start_time,
             end: filter.end_time,
+            bytes_read: 0,
+            bytes_total,
         }
+    }
+
+    /// Bytes of the blocks (chunks) read so far, for progress bars.
+    pub fn bytes_read(&self) -> u64 {
+        self.bytes_read
+    }
+
+    /// Bytes of all blocks this iterator will read, for progress bars.
+    pub fn bytes_total(&self) -> u64 {
+        self.bytes_total
     }
 
     fn load(&mut self, fi: usize, bi: usize) -> Result<Option<Loaded>> {
         let f = &self.inner.files[fi];
         let path = &f.summary.path;
         let b = &f.blocks[bi];
+        self.bytes_read += block_bytes(b);
         let Some(file) = f.file.as_ref() else {
             return Ok(None);
         };

@@ -293,3 +293,60 @@ fn refuses_non_empty_directory_and_bad_options() {
     .unwrap();
     assert!(e.to_string().contains("max_bag_size"), "{e}");
 }
+
+#[test]
+fn threaded_writer_keeps_the_flush_deadline_and_all_messages() {
+    use morphwing_bag::ThreadedWriter;
+    use std::sync::Arc;
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path().join("th");
+    let interval = Duration::from_millis(200);
+    let w = BagWriter::create(
+        &dir,
+        WriterOptions {
+            flush_interval: interval,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let tw = Arc::new(ThreadedWriter::spawn(w, 1024, interval));
+    tw.add_topic(string_topic("/a")).unwrap();
+    tw.add_topic(string_topic("/b")).unwrap();
+    let topic_a: Arc<str> = Arc::from("/a");
+    let topic_b: Arc<str> = Arc::from("/b");
+    let hs: Vec<_> = [(topic_a, 0u64), (topic_b, 1u64)]
+        .into_iter()
+        .map(|(t, k)| {
+            let tw = tw.clone();
+            std::thread::spawn(move || {
+                for i in 0..5000u64 {
+                    tw.write(t.clone(), i * 2 + k, i, string_cdr(&i.to_string()))
+                        .unwrap();
+                }
+            })
+        })
+        .collect();
+    for h in hs {
+        h.join().unwrap();
+    }
+    // No explicit flush: the writer thread's timer writes the pending chunk within the interval.
+    let f = dir.join("th_0.mcap");
+    std::thread::sleep(interval + Duration::from_millis(150));
+    let r = BagReader::open(&dir).unwrap();
+    assert_eq!(
+        r.message_count(),
+        10_000,
+        "all messages on disk after one flush interval ({} bytes)",
+        std::fs::metadata(&f).unwrap().len()
+    );
+    let tw = Arc::try_unwrap(tw).ok().unwrap();
+    assert!(tw.last_error().is_none());
+    let s = tw.close().unwrap();
+    assert_eq!(s.metadata.message_count, 10_000);
+    let r = BagReader::open(&dir).unwrap();
+    let ts: Vec<u64> = r
+        .messages(&MessageFilter::all())
+        .map(|m| m.unwrap().log_time)
+        .collect();
+    assert_eq!(ts, (0..10_000).collect::<Vec<u64>>());
+}
