@@ -67,6 +67,16 @@ enum Cmd {
     LinkStatus {
         file: PathBuf,
     },
+    /// Offline conversion of a tlog: summary, messages per topic, and optionally the
+    /// `mavlink/from` messages (through CDR and back) written out as a tlog again.
+    TlogConvert {
+        file: PathBuf,
+        #[arg(long)]
+        roundtrip: Option<PathBuf>,
+        /// Print every message of these topics (comma separated).
+        #[arg(long)]
+        print: Option<String>,
+    },
     /// Runs the bridge core for a while, printing what it would publish.
     Bridge {
         #[arg(long)]
@@ -228,6 +238,69 @@ fn main() -> Result<()> {
                 "{}",
                 json!({"topic": "link", "type": "morphwing_msgs/msg/LinkStatus", "msg": p.link_status(t), "rejected": rejected, "parser": p.parser().stats()})
             );
+        }
+        Cmd::TlogConvert {
+            file,
+            roundtrip,
+            print,
+        } => {
+            use morphwing_msgs::RosMessage;
+            let mut per_topic: BTreeMap<String, u64> = BTreeMap::new();
+            let mut w = match &roundtrip {
+                Some(p) => Some(TlogWriter::create(p)?),
+                None => None,
+            };
+            let print: Vec<String> = print
+                .map(|p| p.split(',').map(str::to_string).collect())
+                .unwrap_or_default();
+            let mut failure: Option<anyhow::Error> = None;
+            let bar = if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+                indicatif::ProgressBar::new(0)
+            } else {
+                indicatif::ProgressBar::hidden()
+            };
+            let summary = morphwing_mavlink::offline::convert_tlog(
+                &file,
+                &morphwing_mavlink::offline::OfflineConfig::default(),
+                None,
+                |stamp, o| {
+                    *per_topic.entry(o.topic.to_string()).or_default() += 1;
+                    if print.iter().any(|t| t == o.topic)
+                        && let Ok(v) = serde_json::to_value(&o.msg)
+                    {
+                        println!(
+                            "{}",
+                            json!({"topic": o.topic, "stamp_ns": stamp, "msg": v["msg"]})
+                        );
+                    }
+                    if let (Some(w), morphwing_mavlink::convert::RosMsg::MavlinkFrame(m)) =
+                        (&mut w, &o.msg)
+                    {
+                        // Through CDR and back, as a bag would store it.
+                        let r = m.to_cdr().map_err(anyhow::Error::from).and_then(|c| {
+                            let back = morphwing_msgs::msg::MavlinkFrame::from_cdr(&c)?;
+                            let (ts, data) = morphwing_mavlink::offline::tlog_record_of(&back);
+                            w.write_frame(ts, data)?;
+                            Ok(())
+                        });
+                        if let Err(e) = r {
+                            failure.get_or_insert(e);
+                        }
+                    }
+                },
+                |done, total| {
+                    bar.set_length(total);
+                    bar.set_position(done);
+                },
+            )?;
+            bar.finish_and_clear();
+            if let Some(e) = failure {
+                return Err(e);
+            }
+            if let Some(w) = w {
+                w.finish()?;
+            }
+            println!("{}", json!({"summary": summary, "per_topic": per_topic}));
         }
         Cmd::Parse { file } => {
             let data =

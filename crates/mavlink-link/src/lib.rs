@@ -18,6 +18,7 @@ pub mod gcs;
 pub mod geoid;
 pub mod link;
 pub mod modes;
+pub mod offline;
 pub mod outgoing;
 pub mod parser;
 pub mod signing;
