@@ -98,22 +98,43 @@ pub enum FrameDecodeError {
     NoStartMarker(u8),
     /// The buffer is shorter than the frame its header announces.
     #[error("frame needs {needed} bytes, only {available} given")]
-    Truncated { needed: usize, available: usize },
+    Truncated {
+        /// Bytes needed.
+        needed: usize,
+        /// Bytes given.
+        available: usize,
+    },
     /// The buffer is longer than the frame its header announces.
     #[error("frame is {frame_len} bytes, but {available} bytes were given")]
-    TrailingBytes { frame_len: usize, available: usize },
+    TrailingBytes {
+        /// Frame length [bytes].
+        frame_len: usize,
+        /// Bytes given.
+        available: usize,
+    },
     /// Unsupported MAVLink 2 incompatibility flags.
     #[error("unsupported MAVLink 2 incompat_flags 0x{0:02X}")]
     BadIncompatFlags(u8),
     /// Checksum mismatch.
     #[error("checksum 0x{got:04X} does not match 0x{expected:04X} (msgid {msgid})")]
-    Crc { msgid: u32, got: u16, expected: u16 },
+    Crc {
+        /// Message id.
+        msgid: u32,
+        /// Checksum in the frame.
+        got: u16,
+        /// Checksum computed.
+        expected: u16,
+    },
     /// Payload length impossible for the message id.
     #[error("payload length {len} invalid for msgid {msgid} (allowed {min}..={max})")]
     BadLength {
+        /// Message id.
         msgid: u32,
+        /// Payload length [bytes].
         len: usize,
+        /// Smallest allowed [bytes].
         min: usize,
+        /// Largest allowed [bytes].
         max: usize,
     },
 }
@@ -489,8 +510,11 @@ pub enum DecodeError {
     /// rust-mavlink rejected the payload (e.g. an enum value it does not know).
     #[error("payload of {name} (msgid {msgid}) not decodable: {reason}")]
     Payload {
+        /// Message id.
         msgid: u32,
+        /// Message name.
         name: &'static str,
+        /// What was wrong.
         reason: String,
     },
 }

@@ -31,13 +31,20 @@ pub enum GeoidError {
     /// Read failure.
     #[error("geoid file {path}: {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// The I/O error.
         #[source]
         source: std::io::Error,
     },
     /// Not a GeographicLib PGM geoid file.
     #[error("geoid file {path}: {reason}")]
-    Format { path: PathBuf, reason: String },
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// What was wrong.
+        reason: String,
+    },
 }
 
 impl GeoidGrid {

@@ -52,13 +52,20 @@ pub enum KeyError {
     /// The file could not be read.
     #[error("signing key file {path}: {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// The I/O error.
         #[source]
         source: std::io::Error,
     },
     /// The file is neither a hex key, a raw key nor a usable passphrase.
     #[error("signing key file {path}: {reason}")]
-    Format { path: PathBuf, reason: String },
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// What was wrong.
+        reason: String,
+    },
 }
 
 impl SigningKey {
@@ -211,13 +218,24 @@ impl Signer {
 pub enum SignatureError {
     /// Signing is required but the frame is unsigned (or MAVLink 1).
     #[error("unsigned frame (msgid {msgid}) from {sysid}/{compid} while signing is required")]
-    Unsigned { sysid: u8, compid: u8, msgid: u32 },
+    Unsigned {
+        /// Sender system id.
+        sysid: u8,
+        /// Sender component id.
+        compid: u8,
+        /// Message id.
+        msgid: u32,
+    },
     /// The signature does not match the key.
     #[error("bad signature on msgid {msgid} from {sysid}/{compid}, link {link_id}")]
     BadSignature {
+        /// Sender system id.
         sysid: u8,
+        /// Sender component id.
         compid: u8,
+        /// Message id.
         msgid: u32,
+        /// Signature link id.
         link_id: u8,
     },
     /// The timestamp is not newer than the last accepted one of the same stream.
@@ -225,10 +243,15 @@ pub enum SignatureError {
         "replayed or reordered frame from {sysid}/{compid} link {link_id}: timestamp {timestamp} <= last {last}"
     )]
     Replayed {
+        /// Sender system id.
         sysid: u8,
+        /// Sender component id.
         compid: u8,
+        /// Signature link id.
         link_id: u8,
+        /// Signature timestamp [10 us since 2015-01-01].
         timestamp: u64,
+        /// Last accepted timestamp of the stream [10 us].
         last: u64,
     },
     /// First frame of a new stream, more than a minute older than our timestamp.
@@ -236,10 +259,15 @@ pub enum SignatureError {
         "new stream {sysid}/{compid} link {link_id} starts with timestamp {timestamp}, more than 1 min before {local}"
     )]
     TooOld {
+        /// Sender system id.
         sysid: u8,
+        /// Sender component id.
         compid: u8,
+        /// Signature link id.
         link_id: u8,
+        /// Signature timestamp [10 us since 2015-01-01].
         timestamp: u64,
+        /// Our timestamp [10 us].
         local: u64,
     },
 }

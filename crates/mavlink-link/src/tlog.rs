@@ -60,16 +60,23 @@ pub enum TlogError {
     /// Bytes that are not records.
     #[error("{}: byte offset {offset}: {len} bytes are not a tlog record ({}); {}", path.display(), describe(*kind), resumed(*kind, offset + len))]
     Damaged {
+        /// The file.
         path: PathBuf,
+        /// Byte offset in the file.
         offset: u64,
+        /// Length of the damaged stretch [bytes].
         len: u64,
+        /// What kind of damage.
         kind: TlogErrorKind,
     },
     /// The file could not be read.
     #[error("{}: read error at byte offset {offset}: {source}", path.display())]
     Io {
+        /// The file.
         path: PathBuf,
+        /// Byte offset in the file.
         offset: u64,
+        /// The I/O error.
         #[source]
         source: std::io::Error,
     },

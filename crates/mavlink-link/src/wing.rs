@@ -171,10 +171,15 @@ pub enum CommandError {
         "no COMMAND_ACK for command {command} from {sysid}/{compid} after {attempts} transmissions ({timeout} s each)"
     )]
     Timeout {
+        /// Command id.
         command: u32,
+        /// Sender system id.
         sysid: u8,
+        /// Sender component id.
         compid: u8,
+        /// Transmissions made.
         attempts: u32,
+        /// ACK timeout per transmission [s].
         timeout: f64,
     },
     /// The link is gone.
