@@ -355,6 +355,8 @@ struct FileWriter {
     scratch: Vec<u8>,
     out: Vec<u8>,
     unsynced: bool,
+    /// When the oldest message written but not yet synced was handed to the writer.
+    unsynced_oldest: Option<Instant>,
     io: WriterStats,
     start: u64,
     end: u64,
@@ -395,6 +397,7 @@ impl FileWriter {
             scratch: Vec::new(),
             out: Vec::new(),
             unsynced: false,
+            unsynced_oldest: None,
             io: WriterStats::default(),
             start: u64::MAX,
             end: 0,
@@ -421,7 +424,9 @@ impl FileWriter {
             &mut self.written,
             &mut self.unsynced,
             &[bytes],
-        )
+        )?;
+        self.unsynced_oldest.get_or_insert_with(Instant::now);
+        Ok(())
     }
 
     fn sync(&mut self) -> Result<()> {
@@ -431,6 +436,7 @@ impl FileWriter {
                 .sync_data()
                 .map_err(|e| BagError::io_at(&self.path, "fdatasync", self.written, e))?;
             self.unsynced = false;
+            self.unsynced_oldest = None;
             self.io.syncs += 1;
             self.io.sync_seconds += t.elapsed().as_secs_f64();
         }
@@ -631,6 +637,8 @@ impl FileWriter {
             &mut self.unsynced,
             &[&head, compressed, tail],
         )?;
+        let oldest = self.chunk.oldest.unwrap_or_else(Instant::now);
+        self.unsynced_oldest = Some(self.unsynced_oldest.map_or(oldest, |t| t.min(oldest)));
         self.chunk_indexes.push(ci);
         self.stats.chunk_count += 1;
         self.io.chunks += 1;
@@ -986,10 +994,18 @@ impl BagWriter {
     /// Flush if the oldest pending message has waited [`FLUSH_TRIGGER_FRACTION`] of the flush
     /// interval. Call this periodically (e.g. every tenth of the interval) when messages may
     /// pause.
+    ///
+    /// Chunks that filled up were written at once but not synced; they are synced here once
+    /// their oldest message has waited as long, so power loss too loses at most the interval.
     pub fn flush_if_due(&mut self) -> Result<()> {
         let trigger = self.opts.flush_interval.mul_f64(FLUSH_TRIGGER_FRACTION);
         if self.pending_age().is_some_and(|a| a >= trigger) {
             self.flush()?;
+        } else if self.opts.sync
+            && let Some(f) = self.file.as_mut()
+            && f.unsynced_oldest.is_some_and(|t| t.elapsed() >= trigger)
+        {
+            f.sync()?;
         }
         Ok(())
     }

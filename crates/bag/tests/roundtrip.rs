@@ -350,3 +350,37 @@ fn threaded_writer_keeps_the_flush_deadline_and_all_messages() {
         .collect();
     assert_eq!(ts, (0..10_000).collect::<Vec<u64>>());
 }
+
+#[test]
+fn chunks_closed_by_size_are_synced_within_the_flush_interval() {
+    // At a rate where chunks fill before the flush deadline, the data still gets fdatasync'ed
+    // every flush interval (power-loss bound), not only at close.
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path().join("sy");
+    let mut w = BagWriter::create(
+        &dir,
+        WriterOptions {
+            flush_interval: Duration::from_millis(200),
+            chunk_size: 512,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    w.add_topic(string_topic("/a")).unwrap();
+    let t0 = std::time::Instant::now();
+    let mut i = 0u64;
+    while t0.elapsed() < Duration::from_millis(1000) {
+        w.write("/a", i, i, &string_cdr(&"x".repeat(100))).unwrap();
+        i += 1;
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let st = w.stats();
+    assert!(st.chunks > 20, "chunks closed by size: {}", st.chunks);
+    assert!(
+        st.syncs >= 4,
+        "synced about every 0.16 s: {} syncs in 1 s",
+        st.syncs
+    );
+    assert!(st.syncs < st.chunks, "not once per chunk");
+    w.close().unwrap();
+}
