@@ -112,7 +112,7 @@ fn statustext_chunks_release_dedup_and_unknown_enum_heartbeat() {
         })
     };
     let long = "x".repeat(50);
-    let msgs = vec![
+    let msgs = [
         text(7, 0, &long),
         text(7, 1, "tail"),
         text(0, 0, "single"),
