@@ -151,6 +151,12 @@ impl FrameParser {
             let v2 = self.buf[0] == STX_V2;
             let len = self.buf[1] as usize;
             let header = if v2 { 10 } else { 6 };
+            if v2 && self.buf.len() >= 3 && self.buf[2] & !IFLAG_SIGNED != 0 {
+                // Unknown incompatibility flags: not a frame start (or one we must not parse).
+                self.stats.skipped_bytes += 1;
+                self.buf.drain(..1);
+                continue;
+            }
             if self.buf.len() < header {
                 return None;
             }

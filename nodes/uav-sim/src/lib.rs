@@ -344,7 +344,7 @@ pub fn write_tlog(
             w.write_all(&bytes).map_err(out_err)?;
             frames += 1;
         }
-        if t % 1_000_000 == 0 {
+        if t.is_multiple_of(1_000_000) {
             bar.set_position(t / 1_000_000);
             if let Some(s) = vehicle.last_sample() {
                 bar.set_message(s.step_kind);

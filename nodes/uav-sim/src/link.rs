@@ -116,13 +116,16 @@ pub struct LinkStats {
     pub crc_errors: AtomicU64,
 }
 
+/// The outgoing queues of the connected stream clients.
+type Clients = Arc<Mutex<Vec<mpsc::Sender<Arc<Vec<u8>>>>>>;
+
 enum Tx {
     Udp {
         socket: Arc<UdpSocket>,
         peers: Arc<Mutex<Vec<SocketAddr>>>,
     },
     Streams {
-        clients: Arc<Mutex<Vec<mpsc::Sender<Arc<Vec<u8>>>>>>,
+        clients: Clients,
     },
     Serial {
         tx: std::sync::mpsc::SyncSender<Vec<u8>>,
@@ -250,8 +253,7 @@ impl Link {
                         what: format!("TCP listener on {a}"),
                         source,
                     })?;
-                let clients: Arc<Mutex<Vec<mpsc::Sender<Arc<Vec<u8>>>>>> =
-                    Arc::new(Mutex::new(Vec::new()));
+                let clients: Clients = Arc::new(Mutex::new(Vec::new()));
                 let (c2, st2) = (clients.clone(), stats.clone());
                 tokio::spawn(async move {
                     loop {
@@ -284,8 +286,7 @@ impl Link {
                 })
             }
             LinkAddress::TcpOut(a) => {
-                let clients: Arc<Mutex<Vec<mpsc::Sender<Arc<Vec<u8>>>>>> =
-                    Arc::new(Mutex::new(Vec::new()));
+                let clients: Clients = Arc::new(Mutex::new(Vec::new()));
                 let (c2, st2, a2) = (clients.clone(), stats.clone(), a.clone());
                 tokio::spawn(async move {
                     loop {

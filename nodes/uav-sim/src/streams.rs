@@ -219,9 +219,10 @@ impl Schedule {
         }
     }
 
-    /// Current interval of `id`, us (None: off); Err if `id` is not periodic.
-    pub fn interval(&self, id: u32) -> Result<Option<u64>, ()> {
-        self.entries.get(&id).map(|e| e.0).ok_or(())
+    /// Current interval of `id`, us: `Some(None)` when off, `None` when `id` is not a periodic
+    /// message of the vehicle.
+    pub fn interval(&self, id: u32) -> Option<Option<u64>> {
+        self.entries.get(&id).map(|e| e.0)
     }
 
     /// Sets every message of stream group `group` (MAV_DATA_STREAM id; ALL for every group) to
@@ -265,18 +266,18 @@ mod tests {
     fn groups_and_intervals_change_rates() {
         let mut s = Schedule::new(2500, &BTreeMap::new());
         assert_eq!(s.set_group(group::EXTRA1, 4.0, 0), 2);
-        assert_eq!(s.interval(30), Ok(Some(250_000)));
+        assert_eq!(s.interval(30), Some(Some(250_000)));
         assert!(s.set_interval(105, None, 0));
-        assert_eq!(s.interval(105), Ok(None));
+        assert_eq!(s.interval(105), Some(None));
         assert!(s.reset(105, 0));
-        assert_eq!(s.interval(105), Ok(Some(20_000)));
+        assert_eq!(s.interval(105), Some(Some(20_000)));
         assert!(!s.set_interval(9999, Some(1000), 0));
         // Faster than the clock: clamped to one step.
         assert!(s.set_interval(105, Some(100), 0));
-        assert_eq!(s.interval(105), Ok(Some(2500)));
+        assert_eq!(s.interval(105), Some(Some(2500)));
         // ALL leaves HEARTBEAT alone.
         s.set_group(group::ALL, 0.0, 0);
-        assert_eq!(s.interval(0), Ok(Some(1_000_000)));
-        assert_eq!(s.interval(33), Ok(None));
+        assert_eq!(s.interval(0), Some(Some(1_000_000)));
+        assert_eq!(s.interval(33), Some(None));
     }
 }

@@ -84,7 +84,7 @@ impl Default for VehicleConfig {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Outgoing {
     /// A decoded message.
-    Msg(MavMessage),
+    Msg(Box<MavMessage>),
     /// A raw payload of message `msgid`.
     Raw {
         /// Message id.
@@ -92,6 +92,13 @@ pub enum Outgoing {
         /// Payload bytes.
         payload: Vec<u8>,
     },
+}
+
+impl Outgoing {
+    /// Wraps a dialect message.
+    pub fn msg(m: MavMessage) -> Self {
+        Outgoing::Msg(Box::new(m))
+    }
 }
 
 /// The simulated vehicle's MAVLink side.
@@ -218,7 +225,7 @@ impl Vehicle {
         let seq = self.seq;
         self.seq = self.seq.wrapping_add(1);
         match out {
-            Outgoing::Msg(m) => codec::encode(seq, self.cfg.sysid, self.cfg.compid, m),
+            Outgoing::Msg(m) => codec::encode(seq, self.cfg.sysid, self.cfg.compid, m.as_ref()),
             Outgoing::Raw { msgid, payload } => codec::frame_v2(
                 seq,
                 self.cfg.sysid,
@@ -245,7 +252,7 @@ impl Vehicle {
             let t_ms = *t_ms;
             while pending.first().is_some_and(|&due| due <= now_us) {
                 pending.remove(0);
-                out.push(Outgoing::Msg(MavMessage::NAMED_VALUE_INT(
+                out.push(Outgoing::msg(MavMessage::NAMED_VALUE_INT(
                     NAMED_VALUE_INT_DATA {
                         time_boot_ms: t_ms,
                         value: 1,
@@ -256,7 +263,7 @@ impl Vehicle {
         }
         for id in self.schedule.due(now_us) {
             if let Some(m) = self.periodic(id, &sample, now_us) {
-                out.push(Outgoing::Msg(m));
+                out.push(Outgoing::msg(m));
             }
         }
         self.last = Some(sample);
@@ -264,7 +271,7 @@ impl Vehicle {
     }
 
     fn statustext(severity: MavSeverity, text: &str) -> Outgoing {
-        Outgoing::Msg(MavMessage::STATUSTEXT(STATUSTEXT_DATA {
+        Outgoing::msg(MavMessage::STATUSTEXT(STATUSTEXT_DATA {
             severity,
             text: text50(text),
             id: 0,
@@ -704,7 +711,7 @@ impl Vehicle {
     }
 
     fn ack(&self, header: MavHeader, command: MavCmd, result: MavResult) -> Outgoing {
-        Outgoing::Msg(MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+        Outgoing::msg(MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
             command,
             result,
             progress: 0,
@@ -761,7 +768,7 @@ impl Vehicle {
                 }
                 (0..self.params().len())
                     .filter_map(|i| self.param_value(i))
-                    .map(Outgoing::Msg)
+                    .map(Outgoing::msg)
                     .collect()
             }
             MavMessage::PARAM_REQUEST_READ(r) => {
@@ -781,7 +788,7 @@ impl Vehicle {
                 };
                 index
                     .and_then(|i| self.param_value(i))
-                    .map(Outgoing::Msg)
+                    .map(Outgoing::msg)
                     .into_iter()
                     .collect()
             }
@@ -801,7 +808,7 @@ impl Vehicle {
                     .iter()
                     .position(|(n, _)| *n == want)
                     .and_then(|i| self.param_value(i))
-                    .map(Outgoing::Msg)
+                    .map(Outgoing::msg)
                     .into_iter()
                     .collect()
             }
@@ -809,7 +816,7 @@ impl Vehicle {
                 if !self.addressed(r.target_system, r.target_component) {
                     return Vec::new();
                 }
-                vec![Outgoing::Msg(MavMessage::MISSION_COUNT(
+                vec![Outgoing::msg(MavMessage::MISSION_COUNT(
                     MISSION_COUNT_DATA {
                         count: 0,
                         target_system: header.system_id as u8,
@@ -823,7 +830,7 @@ impl Vehicle {
                 if ts.tc1 != 0 {
                     return Vec::new();
                 }
-                vec![Outgoing::Msg(MavMessage::TIMESYNC(TIMESYNC_DATA {
+                vec![Outgoing::msg(MavMessage::TIMESYNC(TIMESYNC_DATA {
                     tc1: (now_us * 1000) as i64,
                     ts1: ts.ts1,
                     target_system: header.system_id as u8,
@@ -839,7 +846,7 @@ impl Vehicle {
         let answer = self.answer(cmd, p);
         tracing::info!(command = ?cmd, result = ?answer.result, "command");
         let mut out = vec![self.ack(header, cmd, answer.result)];
-        out.extend(answer.extra.into_iter().map(Outgoing::Msg));
+        out.extend(answer.extra.into_iter().map(Outgoing::msg));
         out
     }
 
@@ -869,9 +876,9 @@ impl Vehicle {
             MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL => {
                 let id = p[0] as u32;
                 let interval_us = match self.schedule.interval(id) {
-                    Ok(Some(iv)) => iv.min(i32::MAX as u64) as i32,
-                    Ok(None) => -1,
-                    Err(()) => 0,
+                    Some(Some(iv)) => iv.min(i32::MAX as u64) as i32,
+                    Some(None) => -1,
+                    None => 0,
                 };
                 CommandAnswer {
                     result: MAV_RESULT_ACCEPTED,
