@@ -195,3 +195,21 @@ def test_mavlink1_frames_convert_the_same(tmp_path):
     want = enu_baselink(rpy(f32(0.3), f32(-0.2), f32(2.5)))
     assert np.allclose([o["w"], o["x"], o["y"], o["z"]], want, atol=1e-12)
     assert by_topic(lines, "mavlink/from")[0]["version"] == 1
+
+
+def test_frames_of_other_systems_are_kept_raw_but_not_converted(tmp_path):
+    m1, buf, _ = mav(sysid=1)
+    m2_, buf2, _ = mav(sysid=42)
+    m2_.attitude_send(1, 1.0, 0.5, 0.2, 0, 0, 0)  # another system
+    m1.attitude_send(2, 0.1, 0.2, 0.3, 0, 0, 0)   # the target
+    f = tmp_path / "two.bin"
+    f.write_bytes(bytes(buf2.data) + bytes(buf.data))
+    lines, _ = run("convert", f)
+    assert [l["msg"]["sysid"] for l in lines if l["topic"] == "mavlink/from"] == [42, 1]
+    imus = by_topic(lines, "imu/data")
+    assert len(imus) == 1
+    want = enu_baselink(rpy(f32(0.1), f32(0.2), f32(0.3)))
+    o = imus[0]["orientation"]
+    assert np.allclose([o["w"], o["x"], o["y"], o["z"]], want, atol=1e-12)
+    link = [l for l in lines if l["topic"] == "link"][0]["msg"]
+    assert sorted(p["sysid"] for p in link["peers"]) == [1, 42]
