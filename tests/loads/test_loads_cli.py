@@ -218,11 +218,12 @@ def test_real_tlog_raw_imu_matches_pymavlink(loads_bin, tmp_path):
     # Margins by the formulas of the LoadFactor message, per sample, independently.
     nz = ns[ns != 0.0]
     load = np.where(nz > 0, 1.5 / nz, -0.15 / nz) - 1
-    skeleton = 60e6 / (10.356e6 * np.abs(nz) * 1.5) - 1
-    skin = 2e-3 / (1.47e-3 * np.abs(nz)) - 1
+    n_ref = 1.9  # limits.yaml: the FSI case's own load factor
+    skeleton = 60e6 / (10.356e6 * np.abs(nz) / n_ref * 1.5) - 1
+    skin = 2e-3 / (1.47e-3 * np.abs(nz) / n_ref) - 1
     want = np.minimum(np.minimum(load, skeleton), skin)
     assert abs(rep["min_margin_of_safety"] - want.min()) < 1e-12
-    assert abs(rep["max_skin_deflection_m"] - 1.47e-3 * np.abs(ns).max()) < 1e-15
+    assert abs(rep["max_skin_deflection_m"] - 1.47e-3 * np.abs(ns).max() / n_ref) < 1e-15
 
 
 def test_report_files_and_svg_are_wellformed(loads_bin, tmp_path):

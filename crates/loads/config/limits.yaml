@@ -36,13 +36,20 @@ fsi_reference:
   skeleton_stress_pa: 10.356e+6
   # Paper sect. 4.3: peak out-of-plane skin deflection in the same case.
   skin_deflection_m: 1.47e-3
-  # ASSUMPTION (the paper does not give the lift of its FSI case): the FSI case (sect. 4.2:
-  # rho 1.15 kg/m^3, Ma 0.059, AOA 6 deg) is the cruise case, i.e. level flight, n_ref = 1 g.
-  # Stress and deflection are taken to scale linearly with |n_z| from it:
+  # ASSUMPTION (the paper does not state the load factor of its FSI case): the FSI case is
+  # taken to correspond to the load factor its own flow conditions give the Table 1 aircraft.
+  # Sect. 4.2: rho 1.15 kg/m^3, Ma 0.059 at 320 K (V = 0.059 x sqrt(1.4 x 287.05 x 320) =
+  # 21.16 m/s, q = 0.5 x 1.15 x 21.16^2 = 257.5 Pa), AOA 6 deg; with the lift-curve slope below
+  # (5.236 /rad, zero-lift angle taken as 0) C_L = 0.548, i.e. 141 Pa of lift per m^2 of wing,
+  # against the wing loading W/S = 3.01 x 9.80665 / 0.40 = 73.8 Pa: n_ref = 141 / 73.8 = 1.91,
+  # rounded down to 1.9. Stress and deflection are taken to scale linearly with |n_z| from it:
   #   stress(n) = skeleton_stress_pa |n| / n_ref, deflection(n) = skin_deflection_m |n| / n_ref.
-  # This is conservative: a finite-wing lift-curve estimate (5.24 /rad x 6 deg at 21.2 m/s,
-  # rho 1.15) gives n ~ 1.9 for that section, so the true stress per g may be about half.
-  reference_load_factor_g: 1.0
+  # Rounding down and ignoring camber (a negative zero-lift angle would raise C_L and n_ref) keep
+  # this on the conservative side of that reading. The most conservative reading, "the cruise
+  # case is level flight", is n_ref = 1: then the skin reaches its criterion at 1.36 g and every
+  # +2.5 g pull-up (flown without damage in the paper's sect. 5) shows a skin margin of -0.46;
+  # set 1.0 here for that reading.
+  reference_load_factor_g: 1.9
   # Paper sect. 4.3: the skin's out-of-plane deflection must stay below 0.5 % of the chord.
   skin_criterion_fraction: 0.005
   # The chord the 0.5 % criterion is applied to. The paper's own check reads
@@ -52,7 +59,7 @@ fsi_reference:
   # their FSI result passes (1.47 mm < 2 mm) and the flight test found no damage. With Table 1's
   # 0.20 m chord the allowable is 1.0 mm and the 1.47 mm reference already exceeds it at 1 g
   # (skin margin -0.32 in level flight); with 0.144 m it is 0.72 mm. Set 0.20 for that reading.
-  # Note: even with 2 mm, linear scaling puts the skin at its criterion at 2/1.47 = 1.36 g.
+  # With 2 mm and n_ref = 1.9 the skin reaches its criterion at 1.9 x 2 / 1.47 = 2.59 g.
   skin_criterion_chord_m: 0.40
 
 monitor:

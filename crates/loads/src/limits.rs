@@ -7,7 +7,7 @@
 //! Structural-response model (an assumption; the paper gives one FSI case only): the peak
 //! skeleton stress and the peak skin deflection scale linearly with `|n_z|` from the FSI
 //! reference case (paper sect. 4.3), which is taken to be level flight at
-//! `reference_load_factor_g` (default 1 g). Negative load factors load the structure the other
+//! `reference_load_factor_g` (default 1.9 g, the FSI case's own lift). Negative load factors load the structure the other
 //! way with the same magnitude (symmetric allowables assumed).
 
 use std::path::Path;
@@ -86,7 +86,7 @@ impl Default for FsiReference {
         FsiReference {
             skeleton_stress_pa: 10.356e6,   // paper sect. 4.3
             skin_deflection_m: 1.47e-3,     // paper sect. 4.3
-            reference_load_factor_g: 1.0,   // assumption: cruise = level flight
+            reference_load_factor_g: 1.9,   // assumption: the FSI case's own lift, see limits.yaml
             skin_criterion_fraction: 0.005, // paper sect. 4.3
             skin_criterion_chord_m: 0.40,   // paper sect. 4.3 "400 mm x 0.5 % = 2 mm"
         }
@@ -703,32 +703,42 @@ mod tests {
         assert!((l.skin_deflection_allowable_m() - 2.0e-3).abs() < 1e-18);
     }
 
-    /// Margins by hand at 2.5 g (the paper's overload test point):
-    /// load 2.5/2.5 - 1 = 0; stress 2.5 x 10.356 = 25.89 MPa, skeleton 60 / (25.89 x 1.5) - 1
-    /// = 60 / 38.835 - 1 = 0.544998; deflection 2.5 x 1.47 = 3.675 mm, skin 2 / 3.675 - 1 = -0.455782.
+    /// Margins by hand at 2.5 g (the paper's overload test point), n_ref = 1.9:
+    /// load 2.5/2.5 - 1 = 0; stress 2.5 x 10.356 / 1.9 = 13.626316 MPa, skeleton
+    /// 60 / (13.626316 x 1.5) - 1 = 1.935496; deflection 2.5 x 1.47 / 1.9 = 1.934211 mm, skin
+    /// 2 / 1.934211 - 1 = 0.034014. The load margin (0) governs.
     #[test]
     fn margins_by_hand() {
         let l = Limits::paper();
         let m = l.margins(2.5);
-        assert!((m.skeleton_stress_pa - 25.89e6).abs() < 1e-6);
-        assert!((m.skin_deflection_m - 3.675e-3).abs() < 1e-15);
+        assert!((m.skeleton_stress_pa - 2.5 * 10.356e6 / 1.9).abs() < 1e-6);
+        assert!((m.skeleton_stress_pa - 13.626316e6).abs() < 1.0);
+        assert!((m.skin_deflection_m - 2.5 * 1.47e-3 / 1.9).abs() < 1e-15);
         assert_eq!(m.load, 0.0);
-        assert!((m.skeleton - (60.0 / (25.89 * 1.5) - 1.0)).abs() < 1e-12);
-        assert!((m.skeleton - 0.544998).abs() < 1e-6);
-        assert!((m.skin - (-0.455782)).abs() < 1e-6);
-        assert_eq!(m.governing, MarginKind::Skin);
-        assert_eq!(m.min, m.skin);
-        // -0.8 g: load margin -1 / -0.8 - 1 = 0.25; stress 8.2848 MPa.
+        assert!((m.skeleton - (60.0 / (13.626316 * 1.5) - 1.0)).abs() < 1e-6);
+        assert!((m.skeleton - 1.935496).abs() < 1e-6);
+        assert!((m.skin - 0.034014).abs() < 1e-6);
+        assert_eq!(m.governing, MarginKind::Load);
+        assert_eq!(m.min, 0.0);
+        // 2.8 g (the exceedance test): the skin passes its criterion first.
+        let m = l.margins(2.8);
+        assert!((m.skin - (2.0 / (2.8 * 1.47 / 1.9) - 1.0)).abs() < 1e-12);
+        assert!(m.skin < 0.0 && m.load < 0.0);
+        // -0.8 g: load margin -1 / -0.8 - 1 = 0.25; stress 0.8 x 10.356 / 1.9 = 4.360421 MPa.
         let m = l.margins(-0.8);
         assert!((m.load - 0.25).abs() < 1e-15);
-        assert!((m.skeleton_stress_pa - 8.2848e6).abs() < 1e-6);
+        assert!((m.skeleton_stress_pa - 4.360421e6).abs() < 1.0);
         // 0 g: nothing applied, every margin infinite.
         let m = l.margins(0.0);
         assert!(m.load.is_infinite() && m.skeleton.is_infinite() && m.skin.is_infinite());
-        // With the Table 1 chord (0.20 m) the skin fails its criterion already at 1 g.
+        // With the Table 1 chord (0.20 m) the allowable is 1.0 mm: 1 g gives 0.773684 mm.
         let mut t1 = Limits::paper();
         t1.fsi_reference.skin_criterion_chord_m = 0.20;
-        assert!((t1.margins(1.0).skin - (1.0 / 1.47 - 1.0)).abs() < 1e-12);
+        assert!((t1.margins(1.0).skin - (1.0 / (1.47 / 1.9) - 1.0)).abs() < 1e-12);
+        // And with n_ref = 1 (level-flight reading) the skin fails already at 1.36 g.
+        let mut lvl = Limits::paper();
+        lvl.fsi_reference.reference_load_factor_g = 1.0;
+        assert!(lvl.margins(1.37).skin < 0.0 && lvl.margins(1.35).skin > 0.0);
     }
 
     #[test]

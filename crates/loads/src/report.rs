@@ -693,7 +693,8 @@ impl LoadReport {
         let _ = writeln!(
             md,
             "- Skeleton stress and skin deflection scale linearly with |n_z| from the FSI case \
-             of paper sect. 4.3 ({:.3} MPa, {:.2} mm), taken to be level flight at n_ref = {} g.",
+             of paper sect. 4.3 ({:.3} MPa, {:.2} mm), taken to correspond to n_ref = {} g (the \
+             lift of the FSI flow conditions on the Table 1 aircraft; see limits.yaml).",
             fr.skeleton_stress_pa / 1e6,
             fr.skin_deflection_m * 1e3,
             fr.reference_load_factor_g

@@ -174,22 +174,24 @@ fn margins_in_the_evaluation_by_hand() {
     assert_eq!(e.limit_negative, -1.0);
     assert_eq!(e.ultimate_positive, 3.75);
     assert_eq!(e.ultimate_negative, -1.5);
-    assert!((e.skeleton_stress - 25.89e6).abs() < 1e-6);
+    // n_ref = 1.9: stress 2.5 x 10.356 / 1.9 MPa, deflection 2.5 x 1.47 / 1.9 mm.
+    assert!((e.skeleton_stress - 13.626_316e6).abs() < 1.0);
     assert_eq!(e.skeleton_allowable, 60e6);
-    assert!((e.skin_deflection - 3.675e-3).abs() < 1e-15);
+    assert!((e.skin_deflection - 2.5 * 1.47e-3 / 1.9).abs() < 1e-15);
     assert!((e.skin_deflection_allowable - 2e-3).abs() < 1e-18);
     assert_eq!(e.margin_of_safety_load, 0.0);
-    // 60 / (25.89 x 1.5) - 1 = 0.544998; 2 / 3.675 - 1 = -0.455782.
-    assert!((e.margin_of_safety_skeleton - 0.544_998).abs() < 1e-6);
-    assert!((e.margin_of_safety_skin + 0.455_782).abs() < 1e-6);
-    assert_eq!(e.margin_of_safety, e.margin_of_safety_skin);
-    assert_eq!(e.margin_governing, MarginKind::Skin);
-    // 1 g: skeleton 60 / (10.356 x 1.5) - 1 = 2.862495, skin 2 / 1.47 - 1 = 0.360544,
-    // load 2.5 / 1 - 1 = 1.5: the skin governs.
+    // 60 / (13.626316 x 1.5) - 1 = 1.935496; 2 / 1.934211 - 1 = 0.034014.
+    assert!((e.margin_of_safety_skeleton - 1.935_496).abs() < 1e-6);
+    assert!((e.margin_of_safety_skin - 0.034_014).abs() < 1e-6);
+    assert_eq!(e.margin_of_safety, e.margin_of_safety_load);
+    assert_eq!(e.margin_governing, MarginKind::Load);
+    // 1 g: skeleton 60 / (10.356 / 1.9 x 1.5) - 1 = 6.338741, skin 2 / (1.47 / 1.9) - 1 =
+    // 1.585034, load 2.5 / 1 - 1 = 1.5: the load margin governs.
     let e = m.push(s(DT, 1.0)).unwrap();
-    assert!((e.margin_of_safety_skeleton - 2.862_495).abs() < 1e-6);
-    assert!((e.margin_of_safety_skin - 0.360_544).abs() < 1e-6);
+    assert!((e.margin_of_safety_skeleton - 6.338_741).abs() < 1e-6);
+    assert!((e.margin_of_safety_skin - 1.585_034).abs() < 1e-6);
     assert_eq!(e.margin_of_safety_load, 1.5);
+    assert_eq!(e.margin_governing, MarginKind::Load);
     // -0.5 g: load -1 / -0.5 - 1 = 1.
     let e = m.push(s(2.0 * DT, -0.5)).unwrap();
     assert_eq!(e.margin_of_safety_load, 1.0);
@@ -490,14 +492,16 @@ fn report_counts_and_extremes_by_hand() {
     assert_eq!(sum.events_by_kind["WARNING"], 2);
     assert_eq!(sum.events_by_kind["LIMIT_EXCEEDED"], 2);
     assert_eq!(sum.events.len(), 4);
-    // The smallest margin: skin at 2.9 g, 2 / (2.9 x 1.47) - 1 = -0.530847.
-    assert!((sum.min_margin_of_safety.unwrap() + 0.530_847).abs() < 1e-6);
-    assert_eq!(sum.min_margin_component, Some(MarginKind::Skin));
-    assert_eq!(sum.t_min_margin_s, Some(10.5));
+    // The smallest margin: load at -1.2 g, -1 / -1.2 - 1 = -0.166667 (skin at 2.9 g is
+    // 2 / (2.9 x 1.47 / 1.9) - 1 = -0.108625, load at 2.9 g 2.5 / 2.9 - 1 = -0.137931).
+    assert!((sum.min_margin_of_safety.unwrap() + 1.0 / 6.0).abs() < 1e-12);
+    assert_eq!(sum.min_margin_component, Some(MarginKind::Load));
+    assert_eq!(sum.t_min_margin_s, Some(11.25));
+    assert!((sum.min_margins["skin"].value - (2.0 / (2.9 * 1.47 / 1.9) - 1.0)).abs() < 1e-12);
     // Load margin -1 / -1.2 - 1 = -0.1667 at 11.25 s; skeleton at 2.9 g.
     assert!((sum.min_margins["load"].value + 1.0 / 6.0).abs() < 1e-12);
     assert_eq!(sum.min_margins["load"].t_s, 11.25);
-    assert!((sum.max_skeleton_stress_pa.unwrap() - 2.9 * 10.356e6).abs() < 1e-3);
+    assert!((sum.max_skeleton_stress_pa.unwrap() - 2.9 * 10.356e6 / 1.9).abs() < 1e-3);
     // At 20 m/s the envelope is -1 .. +2.5: 2.6, 2.9, 2.7 and -1.2 are outside.
     assert_eq!(sum.samples_outside_envelope, 4);
     assert_eq!(sum.samples_with_airspeed, 12);

@@ -58,7 +58,8 @@ fn json_has_the_issue_6_fields() {
     assert_eq!(lim["in_progress"], false);
     assert_eq!(v["counts_by_status"]["LIMIT_EXCEEDED"], 3);
     assert!(v["min_margin_of_safety"].as_f64().unwrap() < 0.0);
-    assert_eq!(v["min_margin_component"], "skin");
+    // At 3.0 g: load 2.5 / 3 - 1 = -0.1667 governs (skin 2 / (3 x 1.47 / 1.9) - 1 = -0.1383).
+    assert_eq!(v["min_margin_component"], "load");
     // The JSON reads back into the summary (the offline tool can compare live and offline).
     let back: morphwing_loads::ReportSummary = serde_json::from_value(v).unwrap();
     assert_eq!(back, r.summary());
@@ -87,7 +88,7 @@ fn markdown_lists_figures_events_and_assumptions() {
         md.contains("| 2 | LIMIT_EXCEEDED | 100.500 | 101.000 | 0.500 | +3.000 |"),
         "{md}"
     );
-    assert!(md.contains("n_ref = 1 g"));
+    assert!(md.contains("n_ref = 1.9 g"));
     assert!(md.contains("![V-n diagram with the flight points](vn_diagram.svg)"));
 }
 
