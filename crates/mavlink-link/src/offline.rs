@@ -129,7 +129,8 @@ pub fn convert_tlog(
         }
         *counts.entry(rec.frame.msgid()).or_default() += 1;
         // The record's bytes are what the "transport" delivered.
-        proc.stats_mut().on_bytes(crate::tlog::TIMESTAMP_LEN + rec.frame.len(), t);
+        proc.stats_mut()
+            .on_bytes(crate::tlog::TIMESTAMP_LEN + rec.frame.len(), t);
         proc.on_frame(rec.frame, t, &mut events, &mut outs);
         events.clear();
         for o in outs.drain(..) {

@@ -12,7 +12,8 @@
 //! A failed candidate inside which a valid frame starts is reported as [`FrameErrorKind::Truncated`]
 //! (its bytes up to that frame); one with no valid frame inside as
 //! [`FrameErrorKind::CrcMismatch`] (its announced length). A candidate of an unknown message id
-//! is accepted (unverified) only when no verified frame starts inside it.
+//! is accepted (unverified) only when no verified frame starts inside it and a start marker (or
+//! the end of the data) follows it.
 
 use std::collections::VecDeque;
 
@@ -542,7 +543,16 @@ impl FrameParser {
                         Step::Continue
                     }
                     Some(None) => {
-                        self.accept(len, FrameCheck::UnknownMsgId);
+                        // Junk easily looks like a frame of an unknown id; a real one is followed
+                        // by the next frame's start marker or by the end of the data.
+                        match self.buf.get(self.pos + len) {
+                            Some(&STX_V1) | Some(&STX_V2) => {
+                                self.accept(len, FrameCheck::UnknownMsgId)
+                            }
+                            None if self.final_ => self.accept(len, FrameCheck::UnknownMsgId),
+                            None => return Step::NeedMore,
+                            Some(_) => self.absorb(1),
+                        }
                         Step::Continue
                     }
                 }

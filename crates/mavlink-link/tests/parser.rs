@@ -237,6 +237,11 @@ fn random_bytes_never_panic_and_valid_frames_between_them_survive() {
     let mut p = FrameParser::new();
     let ev = all_events(&mut p, &noise, 4096);
     assert_accounted(&ev, noise.len());
+    // Noise is noise: hardly any of it passes as a frame (an unknown-id candidate needs a start
+    // marker right after it; a verified one a 16-bit checksum match).
+    let s = p.stats();
+    assert!(s.unknown_msgid < 20, "{s:?}");
+    assert!(s.frames < 3, "{s:?}");
 }
 
 #[test]
