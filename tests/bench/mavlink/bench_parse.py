@@ -81,8 +81,11 @@ def main():
     if pin:
         os.sched_setaffinity(0, {0})
     py_rate, py_n = pymavlink_rate(stream, args.repeat)
+    model = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")),
+                 platform.machine()) if os.path.exists("/proc/cpuinfo") else platform.machine()
     result = {
-        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}",
+        "machine": f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}",
+        "load_average_1min": round(os.getloadavg()[0], 2),
         "input": str(args.tlog.name), "bytes": len(stream),
         "morphwing_frames": ours["frames"], "morphwing_ros_messages": ours["messages"],
         "morphwing_parse_convert_cdr_frames_per_s": round(ours["frames_per_s"]),
