@@ -18,8 +18,13 @@ from pathlib import Path
 import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
+try:
+    from pymavlink import mavutil
+    from pymavlink.dialects.v20 import ardupilotmega as mav
+except ImportError as e:  # pragma: no cover - environment problem, reported as such
+    raise RuntimeError(
+        f"pymavlink is missing ({e}): run the tests after `. tests/setup-env.sh` (tests/requirements.txt)"
+    ) from e
 
 # Not resolved: the repository is the one this file was found in (symlinked checkouts included).
 REPO = Path(os.path.abspath(__file__)).parent.parent.parent
