@@ -503,3 +503,50 @@ def test_bad_arguments_fail_with_a_clear_message(uav_sim_bin, tmp_path):
     r = subprocess.run([str(uav_sim_bin), "--url", "udpin:127.0.0.1:1", "--rate", "NOPE=3"],
                        capture_output=True, text=True, timeout=30)
     assert r.returncode != 0 and "NOPE" in r.stderr
+
+
+def test_accelerometer_and_attitude_integrate_to_the_reported_velocity(uav_sim_bin, tmp_path):
+    """Strapdown check with scipy: rotating HIGHRES_IMU's specific force (FRD) into NED with
+    ATTITUDE_QUATERNION and adding gravity must give the velocity change LOCAL_POSITION_NED
+    reports, over every 1 s window of the flight. Catches any sign or frame error in the IMU,
+    attitude or velocity outputs."""
+    import numpy as np
+    from scipy.integrate import trapezoid
+    from scipy.spatial.transform import Rotation, Slerp
+
+    tlog = tmp_path / "flight.tlog"
+    r = subprocess.run([str(uav_sim_bin), "--batch-tlog", str(tlog), "--profile", "default"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    conn = mavutil.mavlink_connection(str(tlog), dialect="ardupilotmega")
+    imu, att, vel = [], [], []
+    while True:
+        m = conn.recv_match(blocking=False)
+        if m is None:
+            break
+        t = m.get_type()
+        if t == "HIGHRES_IMU":
+            imu.append((m.time_usec / 1e6, m.xacc, m.yacc, m.zacc))
+        elif t == "ATTITUDE_QUATERNION":
+            att.append((m.time_boot_ms / 1000.0, m.q2, m.q3, m.q4, m.q1))
+        elif t == "LOCAL_POSITION_NED":
+            vel.append((m.time_boot_ms / 1000.0, m.vx, m.vy, m.vz))
+    imu, att, vel = np.array(imu), np.array(att), np.array(vel)
+    slerp = Slerp(att[:, 0], Rotation.from_quat(att[:, 1:5]))
+    inside = (imu[:, 0] >= att[0, 0]) & (imu[:, 0] <= att[-1, 0])
+    ti = imu[inside, 0]
+    a_ned = slerp(ti).apply(imu[inside, 1:4]) + np.array([0.0, 0.0, G])
+    windows = 0
+    worst = 0.0
+    for k in range(len(vel) - 10):
+        t0, t1 = vel[k, 0], vel[k + 10, 0]
+        sel = (ti >= t0 - 1e-9) & (ti <= t1 + 1e-9)
+        if sel.sum() < 45:
+            continue
+        dv_pred = trapezoid(a_ned[sel], ti[sel], axis=0)
+        dv_meas = vel[k + 10, 1:4] - vel[k, 1:4]
+        worst = max(worst, float(np.abs(dv_pred - dv_meas).max()))
+        windows += 1
+    assert windows > 1000
+    # The attitude stream is 25 Hz (interpolated), the IMU 50 Hz: a few cm/s per second.
+    assert worst < 0.1, f"strapdown velocity mismatch up to {worst:.3f} m/s in a 1 s window"
