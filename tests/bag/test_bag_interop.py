@@ -24,6 +24,8 @@ from rclpy.serialization import deserialize_message, serialize_message  # noqa: 
 from sensor_msgs.msg import BatteryState, Imu, NavSatFix, NavSatStatus  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
+from morphwing_msgs.msg import LoadFactor, WingSpan  # noqa: E402
+
 T0 = 1_760_000_000_000_000_000
 
 
@@ -31,6 +33,18 @@ def venv_share() -> Path:
     v = os.environ.get("MORPHWING_VENV")
     assert v, "MORPHWING_VENV is not set: source tests/setup-env.sh first"
     return Path(v) / "share"
+
+
+def msg_file(pkg: str, name: str) -> Path:
+    """share/<pkg>/msg/<name>.msg from the first AMENT_PREFIX_PATH entry that has it (the venv's
+    Jazzy wheels, the colcon-built morphwing_msgs)."""
+    prefixes = os.environ.get("AMENT_PREFIX_PATH", "")
+    assert prefixes, "AMENT_PREFIX_PATH is not set: source tests/setup-env.sh first"
+    for p in prefixes.split(":"):
+        f = Path(p) / "share" / pkg / "msg" / f"{name}.msg"
+        if f.is_file():
+            return f
+    raise AssertionError(f"{pkg}/msg/{name}.msg not found under AMENT_PREFIX_PATH")
 
 
 def qos(rel: str, dur: str, depth: int = 10) -> dict:
@@ -55,6 +69,8 @@ TOPICS = {
     "/diagnostics": ("diagnostic_msgs/msg/DiagnosticArray", qos("reliable", "transient_local", 1)),
     "/fix": ("sensor_msgs/msg/NavSatFix", qos("best_effort", "volatile", 5)),
     "/battery": ("sensor_msgs/msg/BatteryState", qos("reliable", "volatile")),
+    "/wing/span": ("morphwing_msgs/msg/WingSpan", qos("reliable", "volatile")),
+    "/loads/load_factor": ("morphwing_msgs/msg/LoadFactor", qos("reliable", "transient_local", 1)),
 }
 
 
@@ -69,7 +85,7 @@ def make_messages(seed: int = 1):
     t = T0
     for i in range(240):
         t += rnd.randint(1_000_000, 5_000_000)
-        k = i % 12
+        k = i % 14
         if k < 6:
             m = Imu()
             m.header.stamp = stamp(t - 2_000_000)
@@ -116,6 +132,24 @@ def make_messages(seed: int = 1):
             m.altitude = rnd.uniform(-5000, 20000)
             m.position_covariance_type = NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN
             topic = "/fix"
+        elif k == 12:
+            m = WingSpan()
+            m.header.stamp = stamp(t)
+            m.header.frame_id = "wing_root_rib"
+            m.rib_spacing = [rnd.uniform(0.01, 0.05) for _ in range(rnd.randint(1, 8))]
+            m.morphing_segment_length = sum(m.rib_spacing)
+            m.semi_span = 0.6 + m.morphing_segment_length
+            m.extension_fraction = rnd.random()
+            topic = "/wing/span"
+        elif k == 13:
+            m = LoadFactor()
+            m.header.stamp = stamp(t)
+            m.n_z = rnd.uniform(-1, 4)
+            m.n_z_raw = m.n_z + rnd.uniform(-0.1, 0.1)
+            m.limit_positive = 3.8
+            m.status = rnd.randint(0, 3)
+            m.wing_locked = bool(rnd.getrandbits(1))
+            topic = "/loads/load_factor"
         else:
             m = BatteryState()
             m.header.stamp = stamp(t)
@@ -194,21 +228,22 @@ def test_python_mcap_decodes_every_message(bags, which):
 
 @pytest.mark.parametrize("which", ["plain", "split"])
 def test_rosbags_reads_every_message(bags, which):
+    from rosbags.highlevel import AnyReader
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
 
-    store = get_typestore(Stores.ROS2_JAZZY)
-    got = []
     with Reader(bags[which]) as r:
         assert r.message_count == len(bags["msgs"])
         for conn in r.connections:
-            want_rel = TOPICS[conn.topic][1]["reliability"]
             q = conn.ext.offered_qos_profiles[0]
-            assert q.reliability.name.lower() == want_rel
+            assert q.reliability.name.lower() == TOPICS[conn.topic][1]["reliability"]
             assert q.durability.name.lower() == TOPICS[conn.topic][1]["durability"]
+            assert q.depth == TOPICS[conn.topic][1]["depth"]
+    # AnyReader takes the types it does not know (morphwing_msgs) from the bag's schemas.
+    got = []
+    with AnyReader([bags[which]], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
         for conn, t, raw in r.messages():
-            m = store.deserialize_cdr(raw, conn.msgtype)
-            got.append((conn.topic, t, plain(m)))
+            got.append((conn.topic, t, plain(r.deserialize(raw, conn.msgtype))))
     got.sort(key=lambda x: x[1])
     exp = [(tp, lt, p) for tp, lt, _, p in expected(bags["msgs"])]
     assert [(a, b) for a, b, _ in got] == [(a, b) for a, b, _ in exp]
@@ -269,7 +304,7 @@ def test_type_hashes_are_the_jazzy_ones(bags):
     for t in md["topics_with_message_count"]:
         ty = t["topic_metadata"]["type"]
         pkg, _, name = ty.split("/")
-        desc = json.loads((venv_share() / pkg / "msg" / f"{name}.json").read_text())
+        desc = json.loads(msg_file(pkg, name).with_suffix(".json").read_text())
         want = next(h["hash_string"] for h in desc["type_hashes"] if h["type_name"] == ty)
         assert t["topic_metadata"]["type_description_hash"] == want
 
@@ -293,7 +328,6 @@ def test_rosbag2_record_and_channel_metadata(bags):
 
 
 def test_schema_texts_equal_the_jazzy_msg_files(bags):
-    share = venv_share()
     with open(bags["plain"] / "flight_0.mcap", "rb") as fh:
         summary = make_reader(fh).get_summary()
     seen_deps = set()
@@ -301,12 +335,12 @@ def test_schema_texts_equal_the_jazzy_msg_files(bags):
         text = sc.data.decode()
         parts = text.split("\n" + SEP + "\n")
         pkg, _, name = sc.name.split("/")
-        assert parts[0] == (share / pkg / "msg" / f"{name}.msg").read_text(), sc.name
+        assert parts[0] == msg_file(pkg, name).read_text(), sc.name
         for p in parts[1:]:
             head, _, body = p.partition("\n")
             assert head.startswith("MSG: "), head
             dpkg, dname = head[5:].split("/")
-            assert body == (share / dpkg / "msg" / f"{dname}.msg").read_text(), head
+            assert body == msg_file(dpkg, dname).read_text(), head
             seen_deps.add(head[5:])
         if sc.name == "sensor_msgs/msg/Imu":
             deps = [p.partition("\n")[0][5:] for p in parts[1:]]
@@ -322,8 +356,9 @@ def test_our_reader_reads_independent_writers(tmp_path):
     from rosbags.rosbag2 import Writer as RbWriter
     from rosbags.typesys import Stores, get_typestore
 
-    msgs = make_messages(seed=3)[:60]
-    share = venv_share()
+    # Serialize once: rclpy leaves CDR padding bytes uninitialized, so two serializations of the
+    # same message can differ in their padding.
+    msgs = [(tp, lt, pt, serialize_message(m)) for tp, lt, pt, m in make_messages(seed=3)[:60]]
     for comp, chunk in [(CompressionType.ZSTD, 1024), (CompressionType.LZ4, 1024), (CompressionType.NONE, 0)]:
         p = tmp_path / f"py_{comp.name}.mcap"
         with open(p, "wb") as fh:
@@ -332,27 +367,24 @@ def test_our_reader_reads_independent_writers(tmp_path):
             ids = {}
             for n, (ty, q) in TOPICS.items():
                 pkg, _, nm = ty.split("/")
-                sid = w.register_schema(ty, "ros2msg", (share / pkg / "msg" / f"{nm}.msg").read_bytes())
+                sid = w.register_schema(ty, "ros2msg", msg_file(pkg, nm).read_bytes())
                 ids[n] = w.register_channel(n, "cdr", sid, {"offered_qos_profiles": yaml.safe_dump([q])})
             for tp, lt, pt, m in msgs:
-                w.add_message(ids[tp], log_time=lt, publish_time=pt, data=serialize_message(m), sequence=0)
+                w.add_message(ids[tp], log_time=lt, publish_time=pt, data=m, sequence=0)
             w.finish()
         got, errs, rc = read_bag(p)
         assert rc == 0 and not errs, errs
-        assert [(g["topic"], g["log_time"], bytes.fromhex(g["data"])) for g in got] == [
-            (tp, lt, serialize_message(m)) for tp, lt, _, m in msgs
-        ], comp
+        assert [(g["topic"], g["log_time"], bytes.fromhex(g["data"])) for g in got] == [(tp, lt, m) for tp, lt, _, m in msgs], comp
     store = get_typestore(Stores.ROS2_JAZZY)
     rb = tmp_path / "rosbags_bag"
+    msgs = [m for m in msgs if not m[0].startswith(("/wing", "/loads"))]  # types in rosbags' Jazzy store
     with RbWriter(rb, version=9, storage_plugin=StoragePlugin.MCAP) as w:
-        conns = {n: w.add_connection(n, ty, typestore=store) for n, (ty, _) in TOPICS.items()}
+        conns = {n: w.add_connection(n, ty, typestore=store) for n, (ty, _) in TOPICS.items() if not n.startswith(("/wing", "/loads"))}
         for tp, lt, _, m in msgs:
-            w.write(conns[tp], lt, serialize_message(m))
+            w.write(conns[tp], lt, m)
     got, errs, rc = read_bag(rb)
     assert rc == 0 and not errs, errs
-    assert [(g["topic"], g["log_time"], bytes.fromhex(g["data"])) for g in got] == [
-        (tp, lt, serialize_message(m)) for tp, lt, _, m in msgs
-    ]
+    assert [(g["topic"], g["log_time"], bytes.fromhex(g["data"])) for g in got] == [(tp, lt, m) for tp, lt, _, m in msgs]
     info = json.loads(run("info", rb, "--json").stdout)
     assert info["message_count"] == len(msgs)
 
@@ -372,3 +404,14 @@ def test_info_json_on_fixtures():
         text = run("info", d).stdout
         assert text.startswith("\nFiles:             ")
         assert "Storage id:        mcap\n" in text
+
+
+def test_schema_assembly_matches_morphwing_msgs():
+    """Our AMENT_PREFIX_PATH assembly (what rosbag2 does) and the texts compiled into
+    morphwing_msgs agree for every type we record."""
+    types = [ty for ty, _ in TOPICS.values()] + ["builtin_interfaces/msg/Time", "rosgraph_msgs/msg/Clock"]
+    out = json.loads(run("schema", *types).stdout)
+    for ty in types:
+        assert out[ty]["ament"] is not None, f"{ty}: no .msg found under AMENT_PREFIX_PATH"
+        assert out[ty]["morphwing_msgs"] == out[ty]["ament"], ty
+    assert json.loads(run("schema", "nope_msgs/msg/Nope").stdout)["nope_msgs/msg/Nope"] == {"ament": None, "morphwing_msgs": None}

@@ -95,6 +95,9 @@ enum Cmd {
     },
     /// Reader throughput.
     BenchRead { bag: PathBuf },
+    /// Print the schema of each type as assembled from AMENT_PREFIX_PATH (as rosbag2 does) and
+    /// as morphwing_msgs compiles it in, as JSON.
+    Schema { types: Vec<String> },
 }
 
 #[derive(Deserialize)]
@@ -221,7 +224,7 @@ fn main() -> Result<()> {
                 custom_data: spec.options.custom_data.clone(),
                 ..WriterOptions::default()
             };
-            let mut defs = DefinitionSource::from_env();
+            let mut defs = DefinitionSource::from_env().with_known(morphwing_msgs::definition_for);
             let mut w = BagWriter::create(&out, opts)?;
             for t in &spec.topics {
                 let schema = match t.schema.as_str() {
@@ -393,6 +396,19 @@ fn main() -> Result<()> {
                     "mb_per_s": (count as f64 * size as f64) / dt / 1e6, "file_bytes": s.bytes,
                     "chunks": s.io.chunks, "syncs": s.io.syncs, "sync_seconds": s.io.sync_seconds})
             );
+        }
+        Cmd::Schema { types } => {
+            let mut defs = DefinitionSource::from_env();
+            let mut out = serde_json::Map::new();
+            for t in types {
+                let ours = defs.find(&t).map(|s| s.text);
+                let compiled = morphwing_msgs::definition_for(&t);
+                out.insert(
+                    t,
+                    serde_json::json!({"ament": ours, "morphwing_msgs": compiled}),
+                );
+            }
+            println!("{}", serde_json::Value::Object(out));
         }
         Cmd::BenchRead { bag } => {
             let t0 = Instant::now();
