@@ -78,7 +78,7 @@ fn hex(b: &[u8]) -> String {
 
 fn unhex(s: &str) -> Result<Vec<u8>> {
     let s = s.trim();
-    if s.len() % 2 != 0 {
+    if !s.len().is_multiple_of(2) {
         bail!("odd hex length");
     }
     (0..s.len())
@@ -129,7 +129,7 @@ async fn publish_all<M: RosMessage + ros2_client::Message + 'static>(
     let vals = e
         .values
         .iter()
-        .map(|v| serde_yaml::from_value::<M>(v.clone()).with_context(|| format!("{}", e.topic)))
+        .map(|v| serde_yaml::from_value::<M>(v.clone()).with_context(|| e.topic.to_string()))
         .collect::<Result<Vec<_>>>()?;
     Ok((vals, p))
 }

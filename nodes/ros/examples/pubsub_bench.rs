@@ -86,7 +86,11 @@ async fn main() -> Result<()> {
                 lat.push((now - m.header.stamp.to_nanos()) as f64 * 1e-3);
             }
             lat.sort_by(|a, b| a.total_cmp(b));
-            let q = |p: f64| lat.get(((lat.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(f64::NAN);
+            let q = |p: f64| {
+                lat.get(((lat.len() as f64 - 1.0) * p).round() as usize)
+                    .copied()
+                    .unwrap_or(f64::NAN)
+            };
             let secs = first.map(|f| (last - f).as_secs_f64()).unwrap_or(0.0);
             println!(
                 "{}",
@@ -103,9 +107,12 @@ async fn main() -> Result<()> {
             let mut node = RosNode::new(NodeSpec::new("bench_pub", "/"), &ros)?;
             node.start()?;
             let p = node.publisher::<WingDeploymentState>(&topic, &bench_qos())?;
-            tokio::time::timeout(Duration::from_secs(30), p.wait_for_subscription(node.node()))
-                .await
-                .context("no subscriber")?;
+            tokio::time::timeout(
+                Duration::from_secs(30),
+                p.wait_for_subscription(node.node()),
+            )
+            .await
+            .context("no subscriber")?;
             tokio::time::sleep(Duration::from_millis(500)).await;
             let mut m = message(0);
             let start = Instant::now();
@@ -125,15 +132,25 @@ async fn main() -> Result<()> {
                 }
                 m.time_since_release = i as f64 * 1e-3;
                 m.header.stamp = Time::from_nanos(system_now_ns());
-                p.async_publish(m.clone()).await.map_err(|e| anyhow::anyhow!("{e:?}"))?;
+                p.async_publish(m.clone())
+                    .await
+                    .map_err(|e| anyhow::anyhow!("{e:?}"))?;
             }
             let elapsed = start.elapsed().as_secs_f64();
             let mut end = message(0);
             end.model = "END".into();
-            end.header.stamp = Time { sec: 0, nanosec: count };
+            end.header.stamp = Time {
+                sec: 0,
+                nanosec: count,
+            };
             tokio::time::sleep(Duration::from_millis(300)).await;
-            p.async_publish(end).await.map_err(|e| anyhow::anyhow!("{e:?}"))?;
-            println!("{}", serde_json::json!({"sent": count, "send_rate_hz": count as f64 / elapsed}));
+            p.async_publish(end)
+                .await
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            println!(
+                "{}",
+                serde_json::json!({"sent": count, "send_rate_hz": count as f64 / elapsed})
+            );
             tokio::time::sleep(Duration::from_secs(2)).await;
         }
         _ => bail!("pub|sub"),

@@ -154,8 +154,12 @@ fn compute(node: &RosNode) -> Result<(Deployment, WingParams), DeploySimError> {
             "  unit {}: {} at {} (kinetic energy {} vs snap-fit {:.3e} J)",
             u.index,
             u.lock_state.as_str(),
-            u.lock_time_s.map(|t| format!("{t:.6} s")).unwrap_or("-".into()),
-            u.lock_kinetic_energy_j.map(|e| format!("{e:.3e} J")).unwrap_or("-".into()),
+            u.lock_time_s
+                .map(|t| format!("{t:.6} s"))
+                .unwrap_or("-".into()),
+            u.lock_kinetic_energy_j
+                .map(|e| format!("{e:.3e} J"))
+                .unwrap_or("-".into()),
             u.snap_fit_energy_j
         );
     }
@@ -179,19 +183,33 @@ fn phase_code(p: WingPhase) -> u8 {
     }
 }
 
-/// The messages for the wing at `t` after release (`None` = stowed).
-struct Outputs {
-    state: WingDeploymentState,
-    span: WingSpan,
-    lock: LockStatus,
+/// The three messages the node publishes for one state of the wing.
+pub struct Outputs {
+    /// `deployment_state`.
+    pub state: WingDeploymentState,
+    /// `span`.
+    pub span: WingSpan,
+    /// `lock_status`.
+    pub lock: LockStatus,
 }
 
-fn outputs(dep: &Deployment, snap: &mut Snapshot, t: Option<f64>, header: Header) -> Outputs {
+/// The messages for the wing `t` seconds after release (`None`: still stowed), sampling `dep`
+/// into the reusable `snap`.
+pub fn messages_at(
+    dep: &Deployment,
+    snap: &mut Snapshot,
+    t: Option<f64>,
+    header: Header,
+) -> Outputs {
     let released = t.is_some();
     // Before release the library gives the folded state at t < 0.
     dep.sample_into(t.unwrap_or(-1.0), snap);
     let tt = t.unwrap_or(0.0);
-    let phase = if released { snap.phase } else { WingPhase::Stowed };
+    let phase = if released {
+        snap.phase
+    } else {
+        WingPhase::Stowed
+    };
     let units: Vec<UnitState> = snap
         .units
         .iter()
@@ -203,8 +221,16 @@ fn outputs(dep: &Deployment, snap: &mut Snapshot, t: Option<f64>, header: Header
                 theta: u.theta_rad,
                 theta_rate: u.theta_rate_rad_s,
                 rib_spacing: u.rib_spacing_m,
-                lock_state: if released { lock_code(u.lock_state) } else { UnitState::UNLOCKED },
-                lock_time: if locked_now { r.lock_time_s.unwrap_or(f64::NAN) } else { f64::NAN },
+                lock_state: if released {
+                    lock_code(u.lock_state)
+                } else {
+                    UnitState::UNLOCKED
+                },
+                lock_time: if locked_now {
+                    r.lock_time_s.unwrap_or(f64::NAN)
+                } else {
+                    f64::NAN
+                },
                 lock_kinetic_energy: if locked_now {
                     r.lock_kinetic_energy_j.unwrap_or(f64::NAN)
                 } else {
@@ -213,7 +239,10 @@ fn outputs(dep: &Deployment, snap: &mut Snapshot, t: Option<f64>, header: Header
             }
         })
         .collect();
-    let locked_count = units.iter().filter(|u| u.lock_state == UnitState::LOCKED).count();
+    let locked_count = units
+        .iter()
+        .filter(|u| u.lock_state == UnitState::LOCKED)
+        .count();
     let lock = LockStatus {
         header: header.clone(),
         unit_count: units.len() as u16,
@@ -255,7 +284,8 @@ enum Release {
 pub async fn run(args: DeploySimArgs, ros_args: RosArgs) -> Result<(), DeploySimError> {
     let mut node = RosNode::new(spec(&args), &ros_args)?;
     node.start()?;
-    let state_pub = node.publisher::<WingDeploymentState>("deployment_state", &qos::default_profile())?;
+    let state_pub =
+        node.publisher::<WingDeploymentState>("deployment_state", &qos::default_profile())?;
     let span_pub = node.publisher::<WingSpan>("span", &qos::default_profile())?;
     let lock_pub = node.publisher::<LockStatus>("lock_status", &qos::latched())?;
     let release_sub = node.subscription::<Empty>("release", &qos::default_profile())?;
@@ -317,7 +347,10 @@ pub async fn run(args: DeploySimArgs, ros_args: RosArgs) -> Result<(), DeploySim
     let frame_id = node.param_string("frame_id")?;
     info!(
         "STOWED; release with {}/deploy, a message on {}, or auto_release_after",
-        node.fully_qualified_name().rsplit_once('/').map(|(ns, _)| ns).unwrap_or(""),
+        node.fully_qualified_name()
+            .rsplit_once('/')
+            .map(|(ns, _)| ns)
+            .unwrap_or(""),
         node.resolve("release")?
     );
 
@@ -381,31 +414,56 @@ pub async fn run(args: DeploySimArgs, ros_args: RosArgs) -> Result<(), DeploySim
             }
         }
         let now = clock.now_ns();
-        if release_ns.is_none() && auto_after >= 0.0 && (now - start_ns) as f64 * 1e-9 >= auto_after {
+        if release_ns.is_none() && auto_after >= 0.0 && (now - start_ns) as f64 * 1e-9 >= auto_after
+        {
             let _ = rel_tx.send(Release::Auto);
         }
         let t = release_ns.map(|rn| ((now - rn) as f64 * 1e-9 * rtf).max(0.0));
-        let header = Header { stamp: Time::from_nanos(now), frame_id: frame_id.clone() };
-        let out = outputs(&dep, &mut snap, t, header);
+        let header = Header {
+            stamp: Time::from_nanos(now),
+            frame_id: frame_id.clone(),
+        };
+        let out = messages_at(&dep, &mut snap, t, header);
         if let Err(e) = state_pub.publish(out.state.clone()) {
             warn!("deployment_state: {e:?}");
         }
         if let Err(e) = span_pub.publish(out.span) {
             warn!("span: {e:?}");
         }
-        if out.lock.lock_state != last_locks || out.lock.released != last_released || last_locks.is_empty() {
-            for (i, (&new, &old)) in out.lock.lock_state.iter().zip(last_locks.iter().chain(std::iter::repeat(&0))).enumerate() {
+        if out.lock.lock_state != last_locks
+            || out.lock.released != last_released
+            || last_locks.is_empty()
+        {
+            for (i, (&new, &old)) in out
+                .lock
+                .lock_state
+                .iter()
+                .zip(last_locks.iter().chain(std::iter::repeat(&0)))
+                .enumerate()
+            {
                 if new != old {
                     let e = &dep.units[i];
-                    info!("unit {} {} at {:.6} s (kinetic energy {:.3e} J, snap-fit {:.3e} J)", i + 1,
-                        if new == UnitState::LOCKED { "LOCKED" } else { "LOCK_FAILED" },
-                        e.lock_time_s.unwrap_or(f64::NAN), e.lock_kinetic_energy_j.unwrap_or(f64::NAN), e.snap_fit_energy_j);
+                    info!(
+                        "unit {} {} at {:.6} s (kinetic energy {:.3e} J, snap-fit {:.3e} J)",
+                        i + 1,
+                        if new == UnitState::LOCKED {
+                            "LOCKED"
+                        } else {
+                            "LOCK_FAILED"
+                        },
+                        e.lock_time_s.unwrap_or(f64::NAN),
+                        e.lock_kinetic_energy_j.unwrap_or(f64::NAN),
+                        e.snap_fit_energy_j
+                    );
                 }
             }
             last_locks = out.lock.lock_state.clone();
             last_released = out.lock.released;
             if out.lock.all_locked {
-                info!("DEPLOYED_LOCKED: every unit locked, semi-span {:.4} m", out.state.semi_span);
+                info!(
+                    "DEPLOYED_LOCKED: every unit locked, semi-span {:.4} m",
+                    out.state.semi_span
+                );
             }
             if let Err(e) = lock_pub.publish(out.lock) {
                 warn!("lock_status: {e:?}");
@@ -413,19 +471,34 @@ pub async fn run(args: DeploySimArgs, ros_args: RosArgs) -> Result<(), DeploySim
         }
         // Rate: fast while deploying, slow otherwise.
         let deploying = out.state.phase == WingDeploymentState::DEPLOYING;
-        let period = if deploying { 1.0 / rate_hz } else { 1.0 / idle_hz };
+        let period = if deploying {
+            1.0 / rate_hz
+        } else {
+            1.0 / idle_hz
+        };
         // Wake up exactly at the next lock instant too, so lock status goes out on time.
         let mut wait = period;
         if let Some(tt) = t {
-            if let Some(next) = dep.units.iter().filter_map(|u| u.lock_time_s).filter(|&lt| lt > tt).reduce(f64::min) {
+            if let Some(next) = dep
+                .units
+                .iter()
+                .filter_map(|u| u.lock_time_s)
+                .filter(|&lt| lt > tt)
+                .reduce(f64::min)
+            {
                 wait = wait.min(((next - tt) / rtf).max(1e-4));
             }
         } else if auto_after >= 0.0 {
             let left = auto_after - (now - start_ns) as f64 * 1e-9;
-            if left > 0.0 { wait = wait.min(left); }
+            if left > 0.0 {
+                wait = wait.min(left);
+            }
         }
         if (wait - current_period).abs() > 1e-9 || wait < period {
-            tick = tokio::time::interval_at(tokio::time::Instant::now() + Duration::from_secs_f64(wait), Duration::from_secs_f64(period));
+            tick = tokio::time::interval_at(
+                tokio::time::Instant::now() + Duration::from_secs_f64(wait),
+                Duration::from_secs_f64(period),
+            );
             tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
             current_period = if wait < period { -1.0 } else { period };
         }
