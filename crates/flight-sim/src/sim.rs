@@ -567,10 +567,11 @@ impl Simulator {
             } else {
                 Some(false)
             },
+            // Not stowed at the start: deployed since before boot.
             released_at: if profile.wing.start_stowed {
                 None
             } else {
-                Some(0.0)
+                Some(-profile.wing.deploy_time_s)
             },
             deployed_reported: !profile.wing.start_stowed,
             last_attitude: Some(ground_attitude(azimuth, 0.0)),

@@ -556,3 +556,23 @@ fn shipped_profiles_are_valid() {
         Profile::load(std::path::Path::new(&path)).expect("valid on disk");
     }
 }
+
+#[test]
+fn a_profile_starting_deployed_flies_with_the_full_span_and_refuses_a_release() {
+    let text = morphwing_flight::profile::DEFAULT_PROFILE_YAML
+        .replace("steps:\n", "wing:\n  start_stowed: false\n\nsteps:\n");
+    let p = Profile::from_yaml_str(&text, "deployed.yaml").expect("valid");
+    let mut sim = Simulator::new(p, 1);
+    sim.start_flight();
+    let first = sim.step();
+    assert!((first.wing.span_m - 2.0).abs() < 1e-12 && first.wing.released);
+    assert_eq!(sim.request_release(), ReleaseResponse::AlreadyReleased);
+    while !sim.finished() {
+        sim.step();
+    }
+    assert!(
+        !sim.drain_events()
+            .iter()
+            .any(|e| matches!(e.kind, EventKind::WingReleased { .. }))
+    );
+}

@@ -113,7 +113,7 @@ pub struct Vehicle {
     last: Option<Sample>,
     wing_rel: Option<(u32, Vec<u64>)>,
     gcs_seen: bool,
-    /// Frames handled, by outcome (for logs).
+    /// COMMAND_LONG / COMMAND_INT messages answered so far.
     pub commands_handled: u64,
 }
 
@@ -940,10 +940,10 @@ impl Vehicle {
         }
     }
 
+    /// Asks the flight model for the release; a release done at once emits its event now, and
+    /// the next tick turns it into STATUSTEXT and WING_REL.
     fn sim_release(&mut self) -> ReleaseResponse {
-        let r = self.sim.request_release();
-        // A release done at once emits its event now; collect it on the next tick.
-        r
+        self.sim.request_release()
     }
 
     fn sim_arm(&mut self) {
