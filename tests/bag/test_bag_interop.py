@@ -274,7 +274,7 @@ def test_metadata_yaml_fields(bags):
         t0, t1 = msgs[0][1], msgs[-1][1]
         assert md["starting_time"]["nanoseconds_since_epoch"] == t0
         assert md["duration"]["nanoseconds"] == t1 - t0
-        assert md["ros_distro"] == "jazzy"
+        assert md["ros_distro"] == (os.environ.get("ROS_DISTRO") or "jazzy")
         assert md["compression_format"] == "" and md["compression_mode"] == ""
         names = [f"{bag.name}_{i}.mcap" for i in range(len(md["relative_file_paths"]))]
         assert md["relative_file_paths"] == names

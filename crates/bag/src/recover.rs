@@ -6,7 +6,8 @@
 //! - a valid prefix followed by a torn record or simply no summary (a killed recorder, power
 //!   loss, a full disk): finalized **in place** — the torn tail is cut off, the message indexes
 //!   of the last chunk are regenerated if they were lost, and a `rosbag2` metadata record, data
-//!   end, summary and footer are appended; cost proportional to the summary, not the file;
+//!   end, summary and footer are appended (the file is read once to check every chunk; what is
+//!   written is proportional to the summary);
 //! - damage in the middle (a chunk failing its CRC or decompression, garbage between records):
 //!   rewritten to a new file holding every valid chunk (message indexes regenerated), and the
 //!   original kept beside it as `<file>.damaged`.

@@ -180,7 +180,7 @@ pub struct WriterOptions {
     pub max_bag_size: Option<u64>,
     /// Split when a file spans more than this (rosbag2 `--max-bag-duration`); `None`: no split.
     pub max_bag_duration: Option<Duration>,
-    /// `ros_distro` in the metadata; default `jazzy`.
+    /// `ros_distro` in the metadata; default `$ROS_DISTRO` (as rosbag2), else `jazzy`.
     pub ros_distro: String,
     /// `custom_data` in the metadata (`--custom-data`).
     pub custom_data: BTreeMap<String, String>,
@@ -199,7 +199,11 @@ impl Default for WriterOptions {
             sync: true,
             max_bag_size: None,
             max_bag_duration: None,
-            ros_distro: "jazzy".into(),
+            // rosbag2 stores $ROS_DISTRO; we fall back to the distribution we target.
+            ros_distro: std::env::var("ROS_DISTRO")
+                .ok()
+                .filter(|d| !d.is_empty())
+                .unwrap_or_else(|| "jazzy".into()),
             custom_data: BTreeMap::new(),
             library: format!("morphwing_bag {}", env!("CARGO_PKG_VERSION")),
         }

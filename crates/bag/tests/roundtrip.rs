@@ -72,7 +72,11 @@ fn metadata_yaml_and_rosbag2_record() {
     assert_eq!(md.starting_time_ns, sent[0].1 as i64);
     assert_eq!(md.duration_ns, (sent[9].1 - sent[0].1) as i64);
     assert_eq!(md.files[0].message_count, 10);
-    assert_eq!(md.ros_distro, "jazzy");
+    let want = std::env::var("ROS_DISTRO")
+        .ok()
+        .filter(|d| !d.is_empty())
+        .unwrap_or_else(|| "jazzy".into());
+    assert_eq!(md.ros_distro, want, "$ROS_DISTRO, else jazzy");
     assert_eq!(
         md.custom_data.get("vehicle").map(String::as_str),
         Some("glider-2")
