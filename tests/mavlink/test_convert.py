@@ -213,3 +213,25 @@ def test_frames_of_other_systems_are_kept_raw_but_not_converted(tmp_path):
     assert np.allclose([o["w"], o["x"], o["y"], o["z"]], want, atol=1e-12)
     link = [l for l in lines if l["topic"] == "link"][0]["msg"]
     assert sorted(p["sysid"] for p in link["peers"]) == [1, 42]
+
+
+def test_battery_status_replaces_sys_status(tmp_path):
+    m, buf, m2 = mav()
+    m.sys_status_send(0, 0, 0, 500, 16000, 1000, 80, 0, 0, 0, 0, 0, 0)
+    cells = [4100, 4050, 4000, 3950] + [65535] * 6
+    m.battery_status_send(0, m2.MAV_BATTERY_FUNCTION_ALL, m2.MAV_BATTERY_TYPE_LIPO, 2345, cells,
+                          1234, 500, 100, 67, 600, m2.MAV_BATTERY_CHARGE_STATE_OK, [0, 0, 0, 0], 0, 0)
+    m.sys_status_send(0, 0, 0, 500, 16000, 1000, 80, 0, 0, 0, 0, 0, 0)  # ignored now
+    f = tmp_path / "bat.bin"
+    f.write_bytes(bytes(buf.data))
+    lines, _ = run("convert", f)
+    bats = by_topic(lines, "battery")
+    assert len(bats) == 2
+    assert bats[0]["voltage"] == pytest.approx(16.0) and bats[0]["current"] == pytest.approx(-10.0)
+    b = bats[1]
+    assert b["cell_voltage"] == pytest.approx([4.1, 4.05, 4.0, 3.95])
+    assert b["voltage"] == pytest.approx(16.1)
+    assert b["temperature"] == pytest.approx(23.45)
+    assert b["current"] == pytest.approx(-12.34)
+    assert b["percentage"] == pytest.approx(0.67)
+    assert (b["power_supply_technology"], b["power_supply_health"], b["present"]) == (3, 1, True)

@@ -43,7 +43,8 @@ pub mod topics {
     pub const REL_ALT: &str = "global_position/rel_alt";
     /// morphwing_msgs/Airdata.
     pub const AIRDATA: &str = "airdata";
-    /// sensor_msgs/BatteryState.
+    /// sensor_msgs/BatteryState (from BATTERY_STATUS of battery 0 when the vehicle sends it,
+    /// else from SYS_STATUS, as MAVROS).
     pub const BATTERY: &str = "battery";
     /// morphwing_msgs/StatusText.
     pub const STATUSTEXT: &str = "statustext";
@@ -287,6 +288,7 @@ pub struct Converter {
     gps_cov: [f64; 9],
     gps_cov_type: u8,
     last_heartbeat: Option<(Heartbeat, u8, u8)>,
+    has_battery_status0: bool,
     last_release_ms: Option<u32>,
     texts: HashMap<(u8, u8, u16), TextAssembly>,
     decode_errors: u64,
@@ -312,6 +314,7 @@ impl Converter {
             gps_cov: unknown_gps,
             gps_cov_type: NavSatFix::COVARIANCE_TYPE_UNKNOWN,
             last_heartbeat: None,
+            has_battery_status0: false,
             last_release_ms: None,
             texts: HashMap::new(),
             decode_errors: 0,
@@ -541,8 +544,83 @@ impl Converter {
                     }),
                 });
             }
+            MavMessage::BATTERY_STATUS(b) if b.id == 0 => {
+                // MAVROS: BATTERY_STATUS of battery 0 replaces the SYS_STATUS battery fields.
+                self.has_battery_status0 = true;
+                let cells: Vec<f32> = b
+                    .voltages
+                    .iter()
+                    .chain(b.voltages_ext.iter())
+                    .take_while(|&&v| v != u16::MAX && v != 0)
+                    .map(|&v| v as f32 / 1000.0)
+                    .collect();
+                use apm::{MavBatteryChargeState as C, MavBatteryType as T};
+                out.push(Output {
+                    topic: topics::BATTERY,
+                    msg: RosMsg::Battery(BatteryState {
+                        header: header(recv_ns, &frame_id),
+                        voltage: if cells.is_empty() {
+                            f32::NAN
+                        } else {
+                            cells.iter().sum()
+                        },
+                        temperature: if b.temperature == i16::MAX {
+                            f32::NAN
+                        } else {
+                            b.temperature as f32 / 100.0
+                        },
+                        current: if b.current_battery == -1 {
+                            f32::NAN
+                        } else {
+                            -(b.current_battery as f32) / 100.0
+                        },
+                        charge: f32::NAN,
+                        capacity: f32::NAN,
+                        design_capacity: f32::NAN,
+                        percentage: if b.battery_remaining < 0 {
+                            f32::NAN
+                        } else {
+                            b.battery_remaining as f32 / 100.0
+                        },
+                        power_supply_status: match b.charge_state {
+                            C::MAV_BATTERY_CHARGE_STATE_CHARGING => {
+                                BatteryState::POWER_SUPPLY_STATUS_CHARGING
+                            }
+                            C::MAV_BATTERY_CHARGE_STATE_UNDEFINED => {
+                                BatteryState::POWER_SUPPLY_STATUS_UNKNOWN
+                            }
+                            _ => BatteryState::POWER_SUPPLY_STATUS_DISCHARGING,
+                        },
+                        power_supply_health: match b.charge_state {
+                            C::MAV_BATTERY_CHARGE_STATE_OK | C::MAV_BATTERY_CHARGE_STATE_LOW => {
+                                BatteryState::POWER_SUPPLY_HEALTH_GOOD
+                            }
+                            C::MAV_BATTERY_CHARGE_STATE_CRITICAL
+                            | C::MAV_BATTERY_CHARGE_STATE_EMERGENCY
+                            | C::MAV_BATTERY_CHARGE_STATE_FAILED
+                            | C::MAV_BATTERY_CHARGE_STATE_UNHEALTHY => {
+                                BatteryState::POWER_SUPPLY_HEALTH_UNSPEC_FAILURE
+                            }
+                            _ => BatteryState::POWER_SUPPLY_HEALTH_UNKNOWN,
+                        },
+                        power_supply_technology: match b.mavtype {
+                            T::MAV_BATTERY_TYPE_LIPO => BatteryState::POWER_SUPPLY_TECHNOLOGY_LIPO,
+                            T::MAV_BATTERY_TYPE_LIFE => BatteryState::POWER_SUPPLY_TECHNOLOGY_LIFE,
+                            T::MAV_BATTERY_TYPE_LION => BatteryState::POWER_SUPPLY_TECHNOLOGY_LION,
+                            T::MAV_BATTERY_TYPE_NIMH => BatteryState::POWER_SUPPLY_TECHNOLOGY_NIMH,
+                            _ => BatteryState::POWER_SUPPLY_TECHNOLOGY_UNKNOWN,
+                        },
+                        present: true,
+                        cell_voltage: cells,
+                        location: "id0".into(),
+                        ..Default::default()
+                    }),
+                });
+            }
             MavMessage::SYS_STATUS(s) => {
-                if frame.compid() == apm::MavComponent::MAV_COMP_ID_GIMBAL as u8 {
+                if frame.compid() == apm::MavComponent::MAV_COMP_ID_GIMBAL as u8
+                    || self.has_battery_status0
+                {
                     return;
                 }
                 let voltage = s.voltage_battery as f32 / 1000.0;
