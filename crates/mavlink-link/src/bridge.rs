@@ -236,8 +236,10 @@ async fn run(
                             }
                         }
                         LinkEvent::Transition(LinkTransition::Connected { .. }) if cfg.request_streams => {
-                            let mut msgs = outgoing::set_message_interval_commands(cfg.target_sysid, cfg.target_compid, &cfg.stream_rates);
-                            msgs.extend(outgoing::request_data_stream_messages(cfg.target_sysid, cfg.target_compid, &cfg.stream_rates));
+                            // Coarse stream groups first (older ArduPilot), then the per-message
+                            // intervals, which override the group rates where supported.
+                            let mut msgs = outgoing::request_data_stream_messages(cfg.target_sysid, cfg.target_compid, &cfg.stream_rates);
+                            msgs.extend(outgoing::set_message_interval_commands(cfg.target_sysid, cfg.target_compid, &cfg.stream_rates));
                             for m in msgs {
                                 let f = enc(&m);
                                 proc.stats_mut().on_sent(f.len());
