@@ -115,6 +115,9 @@ def test_kill9_during_split_recording(tmp_path):
     msgs, errs, rc = read_bag(bag)
     s = seqs(msgs)
     assert s == list(range(len(s)))
+    info = json.loads(run("info", bag, "--json").stdout)
+    assert info["needs_recovery"] and info["message_count"] == len(s)
+    assert any("metadata.yaml" in p and "stale" in p for p in info["problems"]), info["problems"]
     run("recover", bag)
     check_independent_readers(bag, len(s))
 

@@ -238,7 +238,9 @@ impl<'a> PosReader<'a> {
             let o = (pos - self.buf_start) as usize;
             return Ok(&self.buf[o..o + len]);
         }
-        let want = len.max(Self::WINDOW).min((self.size - pos) as usize);
+        let want = len
+            .max(Self::WINDOW)
+            .min(self.size.saturating_sub(pos) as usize);
         self.buf.resize(want, 0);
         self.file.read_exact_at(&mut self.buf, pos)?;
         self.buf_start = pos;
@@ -1211,6 +1213,22 @@ impl BagReader {
             }
         }
         let _ = first_err;
+        // A metadata.yaml that disagrees with the files (e.g. written at a split before a crash).
+        if let Some(md) = &metadata_yaml {
+            let in_files: u64 = files.iter().map(|f| f.summary.message_count).sum();
+            if md.message_count != in_files {
+                problems.push(BagError::Metadata {
+                    path: path.join("metadata.yaml"),
+                    source: crate::metadata::MetadataError {
+                        field: "message_count".into(),
+                        problem: format!(
+                            "says {} messages but the storage files hold {in_files} (stale after a crash? recover rewrites it)",
+                            md.message_count
+                        ),
+                    },
+                });
+            }
+        }
         let topic_names = topics
             .iter()
             .map(|t| Arc::<str>::from(t.name.as_str()))
@@ -1306,11 +1324,14 @@ impl BagReader {
             .files
             .iter()
             .any(|f| !f.summary.indexed || !f.damage.is_empty())
-            || self
-                .inner
-                .problems
-                .iter()
-                .any(|e| matches!(e, BagError::Truncated { .. } | BagError::Corrupt { .. }))
+            || self.inner.problems.iter().any(|e| {
+                matches!(
+                    e,
+                    BagError::Truncated { .. }
+                        | BagError::Corrupt { .. }
+                        | BagError::Metadata { .. }
+                )
+            })
     }
 
     /// Stream messages in log-time order (ties: file order, then position in the file).
