@@ -550,3 +550,75 @@ def test_accelerometer_and_attitude_integrate_to_the_reported_velocity(uav_sim_b
     assert windows > 1000
     # The attitude stream is 25 Hz (interpolated), the IMU 50 Hz: a few cm/s per second.
     assert worst < 0.1, f"strapdown velocity mismatch up to {worst:.3f} m/s in a 1 s window"
+
+
+def test_commanded_release_waits_in_loiter_then_releases_unloaded(start_sim):
+    port = free_port()
+    sim = start_sim("--url", f"udpin:127.0.0.1:{port}", "--profile", "commanded", "--speedup", "8")
+    conn = gcs_udp(port)
+    # The release step holds a LOITER orbit (ArduPlane mode 12) until the command.
+    hb = wait_for(conn, "HEARTBEAT", 40, lambda m: m.custom_mode == 12)
+    assert hb is not None, "never reached the release hold:\n" + sim.log_text()
+    assert hb.system_status == mav.MAV_STATE_ACTIVE and hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED
+    # Still stowed while holding: no WING_REL.
+    msgs = collect(conn, 1.0)
+    assert not [m for m in msgs if m.get_type() == "NAMED_VALUE_INT"]
+    ack = command_ack(conn, mav.MAV_CMD_DO_GRIPPER, [1, 0])
+    assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
+    nz = []
+    rel = None
+    end = time.monotonic() + 10
+    while time.monotonic() < end and (rel is None or nz[-1][0] < rel + 1.2):
+        m = conn.recv_match(blocking=True, timeout=0.2)
+        if m is None:
+            continue
+        if m.get_type() == "HIGHRES_IMU":
+            nz.append((m.time_usec / 1e6, -m.zacc / G))
+        elif m.get_type() == "NAMED_VALUE_INT" and m.name == "WING_REL" and rel is None:
+            rel = m.time_boot_ms / 1000.0
+    assert rel is not None, "no WING_REL after the release command:\n" + sim.log_text()
+    around = [v for t, v in nz if rel - 0.4 <= t <= rel + 1.0]
+    assert len(around) > 40 and max(abs(v) for v in around) < 0.2, "released with the wing loaded"
+
+
+def test_serial_link_on_a_pseudo_terminal(start_sim):
+    import pty
+    import tty
+
+    master, slave = pty.openpty()
+    tty.setraw(master)
+    path = os.ttyname(slave)
+    sim = start_sim("--url", f"serial:{path}:115200", "--start", "immediately", "--rate", "HIGHRES_IMU=5",
+                    "--rate", "SCALED_IMU=5", "--rate", "ATTITUDE_QUATERNION=0")
+    parser = mav.MAVLink(None)
+    parser.robust_parsing = True
+    got = []
+    end = time.monotonic() + 15
+    os.set_blocking(master, False)
+    while time.monotonic() < end and not any(m.get_type() == "HEARTBEAT" for m in got):
+        try:
+            data = os.read(master, 4096)
+        except BlockingIOError:
+            time.sleep(0.05)
+            continue
+        got.extend(m for m in (parser.parse_buffer(data) or []) if m.get_type() != "BAD_DATA")
+    hbs = [m for m in got if m.get_type() == "HEARTBEAT"]
+    assert hbs and hbs[0].type == mav.MAV_TYPE_FIXED_WING, "no HEARTBEAT on the serial port:\n" + sim.log_text()
+    # A command over the serial link is answered on it.
+    gcs = mav.MAVLink(None, srcSystem=255, srcComponent=190)
+    frame = gcs.command_long_encode(1, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+    os.write(master, frame.pack(gcs))
+    ack = None
+    end = time.monotonic() + 10
+    while time.monotonic() < end and ack is None:
+        try:
+            data = os.read(master, 4096)
+        except BlockingIOError:
+            time.sleep(0.05)
+            continue
+        for m in parser.parse_buffer(data) or []:
+            if m.get_type() == "COMMAND_ACK":
+                ack = m
+    assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
+    os.close(master)
+    os.close(slave)

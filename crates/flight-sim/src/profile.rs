@@ -26,6 +26,9 @@ pub const DEFAULT_PROFILE_YAML: &str = include_str!("../profiles/default.yaml");
 pub const EXCEEDANCE_PROFILE_YAML: &str = include_str!("../profiles/exceedance.yaml");
 /// The profile shipped as `profiles/gusts.yaml`: the default flight with discrete gusts and noise.
 pub const GUSTS_PROFILE_YAML: &str = include_str!("../profiles/gusts.yaml");
+/// The profile shipped as `profiles/commanded.yaml`: the default flight with the release on
+/// command (the vehicle loiters at the release step until MAV_CMD_DO_GRIPPER).
+pub const COMMANDED_PROFILE_YAML: &str = include_str!("../profiles/commanded.yaml");
 
 /// A profile that could not be read, parsed or validated.
 #[derive(Debug, thiserror::Error)]
@@ -971,18 +974,21 @@ impl Profile {
         Self::from_yaml_str(&text, &file)
     }
 
-    /// A shipped profile by name: `default`, `exceedance` or `gusts` (None for other names).
+    /// A shipped profile by name: `default`, `exceedance`, `gusts` or `commanded` (None for
+    /// other names).
     pub fn builtin(name: &str) -> Option<Result<Profile, ProfileError>> {
         let (text, file) = match name {
             "default" => (DEFAULT_PROFILE_YAML, "profiles/default.yaml"),
             "exceedance" => (EXCEEDANCE_PROFILE_YAML, "profiles/exceedance.yaml"),
             "gusts" => (GUSTS_PROFILE_YAML, "profiles/gusts.yaml"),
+            "commanded" => (COMMANDED_PROFILE_YAML, "profiles/commanded.yaml"),
             _ => return None,
         };
         Some(Self::from_yaml_str(text, file))
     }
 
-    /// A shipped profile if `name_or_path` names one (`default`, `exceedance`, `gusts`),
+    /// A shipped profile if `name_or_path` names one (`default`, `exceedance`, `gusts`,
+    /// `commanded`),
     /// otherwise the profile file at that path.
     pub fn named(name_or_path: &str) -> Result<Profile, ProfileError> {
         match Self::builtin(name_or_path) {

@@ -548,7 +548,7 @@ fn malformed_yaml_and_missing_files_are_reported_not_panicked() {
 
 #[test]
 fn shipped_profiles_are_valid() {
-    for name in ["default", "exceedance", "gusts"] {
+    for name in ["default", "exceedance", "gusts", "commanded"] {
         let p = Profile::builtin(name).expect("shipped").expect("valid");
         assert_eq!(p.name, name);
         // The files on disk are the ones compiled in.

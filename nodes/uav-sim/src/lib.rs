@@ -56,7 +56,8 @@ pub struct Args {
     /// udpbcast:HOST:PORT, tcpin:HOST:PORT, tcpout:HOST:PORT, serial:PORT:BAUD.
     #[arg(long, value_name = "ADDRESS", required_unless_present = "batch_tlog")]
     pub url: Option<String>,
-    /// Flight profile: a YAML file, or a shipped one: default, exceedance, gusts.
+    /// Flight profile: a YAML file, or a shipped one: default, exceedance, gusts, commanded
+    /// (the release waits for MAV_CMD_DO_GRIPPER).
     #[arg(long, value_name = "FILE", default_value = "default")]
     pub profile: String,
     /// Seed of the sensor noise (the flight is deterministic for a seed).
