@@ -145,3 +145,43 @@ def test_disk_full_leaves_a_recoverable_bag(tmp_path):
     rep = json.loads(run("recover", out).stdout)
     assert rep["messages"] == len(s)
     check_independent_readers(out, len(s))
+
+
+def test_truncated_at_many_offsets_recovers_for_the_independent_readers(tmp_path):
+    """A zstd bag cut at 40 random offsets: our reader yields exactly the messages of the complete
+    chunks before the cut, and after `recover` Python mcap and rosbags read the same."""
+    src = tmp_path / "src"
+    r = subprocess.run(
+        [str(bagtool()), "stream", "--out", str(src), "--rate", "4000", "--duration", "1.5", "--flush-interval", "0.05",
+         "--compression", "zstd", "--chunk-size", "4000", "--payload", "50"],
+        capture_output=True, text=True,
+    )
+    assert r.returncode == 0, r.stderr
+    data = (src / "src_0.mcap").read_bytes()
+    with open(src / "src_0.mcap", "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    ends = sorted(c.chunk_start_offset + c.chunk_length for c in summary.chunk_indexes)
+    first_chunk = min(c.chunk_start_offset for c in summary.chunk_indexes)
+    all_msgs, _, _ = read_bag(src)
+    rnd = random.Random(5)
+    cuts = sorted(rnd.sample(range(first_chunk, ends[-1] + 40), 40))
+    total_seq = seqs(all_msgs)
+    assert total_seq == list(range(len(total_seq)))
+    for cut in cuts:
+        bag = tmp_path / f"cut{cut}"
+        bag.mkdir()
+        (bag / "src_0.mcap").write_bytes(data[:cut])
+        msgs, errs, rc = read_bag(bag)
+        assert rc == 2 and errs
+        s = seqs(msgs)
+        assert s == list(range(len(s))), cut
+        complete = sum(1 for e in ends if e <= cut)
+        rep = json.loads(run("recover", bag).stdout)
+        assert rep["files"][0]["action"] == "Finalized"
+        with open(bag / "src_0.mcap", "rb") as fh:
+            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            assert len(reader.get_summary().chunk_indexes) == complete, cut
+            got = [int(d.data.split("=")[1].rstrip("x")) for _, _, _, d in reader.iter_decoded_messages(log_time_order=True)]
+        assert got == s, cut
+        check_independent_readers(bag, len(s))
+        shutil.rmtree(bag)
