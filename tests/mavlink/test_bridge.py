@@ -131,8 +131,9 @@ def test_state_deploy_release_gcs_forwarding(tmp_path):
     deploy = [l["deploy"] for l in lines if "deploy" in l]
     assert deploy == [{"ok": True, "result": 0, "command": 211}], (deploy, err[-2000:])
     # Two ignored transmissions, then the ACK: confirmation counts 0, 1, 2.
-    assert [c.confirmation for c in v.commands] == [0, 1, 2]
-    assert [(c.param1, c.param2) for c in v.commands] == [(1.0, 0.0)] * 3
+    # (a 4th transmission may cross the ACK on a slow machine; it is answered DENIED and ignored)
+    assert [c.confirmation for c in v.commands][:3] == [0, 1, 2]
+    assert all((c.param1, c.param2) == (1.0, 0.0) for c in v.commands)
     assert len([l for l in lines if l.get("topic") == "/wing/release"]) == 1
     assert any(l["msg"]["text"] == "Wing released" for l in lines if l.get("topic") == "statustext")
     # Our HEARTBEAT as an onboard computer, and the stream-rate requests.
@@ -144,8 +145,8 @@ def test_state_deploy_release_gcs_forwarding(tmp_path):
     # the vehicle.
     vehicle_frames = set(v.sent_bytes)
     assert len(gcs_frames) > 20
-    from_vehicle = [f for f in gcs_frames if f in vehicle_frames]
-    assert len(from_vehicle) >= len(gcs_frames) - 10, "frames changed on the way to the GCS"
+    changed = [f.hex() for f in gcs_frames if f not in vehicle_frames]
+    assert not changed, f"frames changed on the way to the GCS: {changed[:3]}"
     assert any(m.get_type() == "COMMAND_LONG" and m.command == 512 and m.get_srcSystem() == 255
                for m in v.received)
     links = [l["msg"] for l in lines if l.get("topic") == "link"]
