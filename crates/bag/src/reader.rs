@@ -1454,6 +1454,12 @@ impl MessageIter {
         self.bytes_read
     }
 
+    /// Chunks (blocks) held in memory right now: the ones whose time ranges overlap the read
+    /// position. This is what bounds the iterator's memory.
+    pub fn chunks_in_memory(&self) -> usize {
+        self.slots.iter().filter(|s| s.is_some()).count()
+    }
+
     /// Bytes of all blocks this iterator will read, for progress bars.
     pub fn bytes_total(&self) -> u64 {
         self.bytes_total

@@ -388,3 +388,46 @@ fn chunks_closed_by_size_are_synced_within_the_flush_interval() {
     assert!(st.syncs < st.chunks, "not once per chunk");
     w.close().unwrap();
 }
+
+#[test]
+fn memory_is_bounded_by_overlapping_chunks() {
+    // 200 chunks in one file, then two files overlapping in time: the iterator holds at most
+    // one chunk per file at a time.
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path().join("mem");
+    let mut w = BagWriter::create(
+        &dir,
+        WriterOptions {
+            chunk_size: 2000,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    w.add_topic(string_topic("/a")).unwrap();
+    for i in 0..4000u64 {
+        w.write("/a", i * 10, i, &string_cdr(&format!("{i:0>40}")))
+            .unwrap();
+    }
+    w.split().unwrap();
+    for i in 0..4000u64 {
+        w.write("/a", i * 10 + 5, i, &string_cdr(&format!("{i:0>40}")))
+            .unwrap();
+    }
+    w.close().unwrap();
+    let r = BagReader::open(&dir).unwrap();
+    assert!(r.files().iter().all(|f| f.chunk_count > 100));
+    let mut it = r.messages(&MessageFilter::all());
+    let mut n = 0;
+    let mut max_loaded = 0;
+    let mut last = 0;
+    while let Some(m) = it.next() {
+        let m = m.unwrap();
+        assert!(m.log_time >= last);
+        last = m.log_time;
+        max_loaded = max_loaded.max(it.chunks_in_memory());
+        n += 1;
+    }
+    assert_eq!(n, 8000);
+    assert!(max_loaded <= 3, "{max_loaded} chunks in memory at once");
+    assert_eq!(it.bytes_read(), it.bytes_total());
+}
