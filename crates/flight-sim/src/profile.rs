@@ -425,6 +425,40 @@ pub struct AutopilotConfig {
     /// 60-80 m at these speeds).
     #[serde(deserialize_with = "positive")]
     pub l1_distance_m: f64,
+    /// Largest flight-path angle of a `climb` step that gives none, deg. 10: what the stowed
+    /// wing sustains at 16 m/s with full throttle (about 11 deg).
+    #[serde(deserialize_with = "positive")]
+    pub default_climb_angle_deg: f64,
+    /// Flight-path gain of the flare as a multiple of `flight_path_gain_1_s`. 3: the flare
+    /// (about 2 s from 3 m) is faster than the cruise loop's 0.7 s time constant allows.
+    #[serde(deserialize_with = "positive")]
+    pub flare_gain_factor: f64,
+    /// Nose-lowering rate after touchdown, deg/s. 5.
+    #[serde(deserialize_with = "positive")]
+    pub derotation_rate_deg_s: f64,
+    /// How much faster than the final approach speed the approach to the final is flown, m/s. 2.
+    #[serde(deserialize_with = "non_negative")]
+    pub approach_speed_margin_m_s: f64,
+    /// Distance at which the approach fix counts as reached, m. 30 (half the L1 distance).
+    #[serde(deserialize_with = "positive")]
+    pub fix_capture_m: f64,
+    /// Ground speed below which the roll-out has stopped, m/s. 0.2.
+    #[serde(deserialize_with = "positive")]
+    pub stop_speed_m_s: f64,
+    /// Time the wheels must stay off the ground before the take-off counts as a lift-off, s.
+    /// 0.05 (20 steps: a bounce on the gear spring is not a lift-off).
+    #[serde(deserialize_with = "positive")]
+    pub liftoff_confirm_s: f64,
+    /// Flight-path angle within which a recovery counts as level, deg. 3 for the release
+    /// recovery, which then holds level flight `release_settle_s`.
+    #[serde(deserialize_with = "positive")]
+    pub release_capture_deg: f64,
+    /// Level flight held after the release recovery before the next step, s. 1.5.
+    #[serde(deserialize_with = "non_negative")]
+    pub release_settle_s: f64,
+    /// Flight-path angle within which a `level_off` counts as level, deg. 2.
+    #[serde(deserialize_with = "positive")]
+    pub level_capture_deg: f64,
 }
 
 impl Default for AutopilotConfig {
@@ -444,6 +478,16 @@ impl Default for AutopilotConfig {
             accel_max_m_s2: 1.5,
             heading_gain_1_s: 0.6,
             l1_distance_m: 60.0,
+            default_climb_angle_deg: 10.0,
+            flare_gain_factor: 3.0,
+            derotation_rate_deg_s: 5.0,
+            approach_speed_margin_m_s: 2.0,
+            fix_capture_m: 30.0,
+            stop_speed_m_s: 0.2,
+            liftoff_confirm_s: 0.05,
+            release_capture_deg: 3.0,
+            release_settle_s: 1.5,
+            level_capture_deg: 2.0,
         }
     }
 }

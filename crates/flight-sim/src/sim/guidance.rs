@@ -493,7 +493,7 @@ impl Simulator {
                         airborne_for = 0.0;
                     }
                 }
-                if airborne_for >= 0.05 {
+                if airborne_for >= self.profile.autopilot.liftoff_confirm_s {
                     sub = TakeoffSub::Climb;
                     self.airborne = true;
                     self.push(t, EventKind::LiftOff);
@@ -546,7 +546,10 @@ impl Simulator {
             return Outcome::Done;
         }
         let v = self.cruise_speed(s.airspeed_m_s);
-        let angle = s.max_climb_angle_deg.unwrap_or(10.0).to_radians();
+        let angle = s
+            .max_climb_angle_deg
+            .unwrap_or(self.profile.autopilot.default_climb_angle_deg)
+            .to_radians();
         let climb_max = m.speed * angle.sin();
         let mu = self.heading_mu(m, track);
         Outcome::Fly(self.path_controls(t, m, s.altitude_m, v, mu, climb_max))
@@ -649,7 +652,7 @@ impl Simulator {
                 _ => {
                     // Recovery: level the flight path with bounded load factor, then hold.
                     let v_cmd = s.airspeed_m_s;
-                    if r.captured.is_none() && m.gamma.abs() < 3f64.to_radians() {
+                    if r.captured.is_none() && m.gamma.abs() < ap.release_capture_deg.to_radians() {
                         r.captured = Some((m.h, t));
                     }
                     let c = match r.captured {
@@ -667,7 +670,7 @@ impl Simulator {
                             self.fly(t, m, n, s.onset_rate_g_s, mu, throttle)
                         }
                         Some((h, t_cap)) => {
-                            if t - t_cap >= 1.5 {
+                            if t - t_cap >= ap.release_settle_s {
                                 result = Some(Outcome::Done);
                                 break;
                             }
@@ -795,7 +798,10 @@ impl Simulator {
         };
         let ap = self.profile.autopilot.clone();
         let v_cmd = self.cruise_speed(s.airspeed_m_s);
-        if captured.is_none() && m.gamma.abs() < 2f64.to_radians() && self.n_cmd > 0.5 {
+        if captured.is_none()
+            && m.gamma.abs() < ap.level_capture_deg.to_radians()
+            && self.n_cmd > 0.5
+        {
             captured = Some((s.altitude_m.unwrap_or(m.h), t));
         }
         self.step_state = StepState::LevelOff { captured, track };
@@ -835,7 +841,7 @@ impl Simulator {
                     let r = Vector3::new(l.iaf.x - m.pos.x, l.iaf.y - m.pos.y, 0.0);
                     let dist = r.norm();
                     let behind = r.x * m.v.x + r.y * m.v.y < 0.0;
-                    if dist < 30.0 || (behind && dist < 80.0) {
+                    if dist < ap.fix_capture_m || (behind && dist < 2.0 * ap.l1_distance_m) {
                         l.sub = Phase::Final;
                         self.set_phase(t, Phase::Final);
                         continue;
@@ -845,7 +851,7 @@ impl Simulator {
                         t,
                         m,
                         s.approach_altitude_m,
-                        s.approach_airspeed_m_s + 2.0,
+                        s.approach_airspeed_m_s + ap.approach_speed_margin_m_s,
                         mu,
                         ap.climb_rate_max_m_s,
                     );
@@ -907,7 +913,7 @@ impl Simulator {
                     let hdot = -(s.flare_sink_rate_m_s + frac * (sink0 - s.flare_sink_rate_m_s));
                     let gamma = (hdot / m.speed.max(1.0)).clamp(-0.5, 0.5).asin();
                     // The flare is faster than the path loop's usual bandwidth: 3x the gain.
-                    let k = 3.0 * ap.flight_path_gain_1_s;
+                    let k = ap.flare_gain_factor * ap.flight_path_gain_1_s;
                     let n = self.nav_clamp(self.fpa_n_gain(m, gamma, k));
                     let mu = self.heading_mu(m, l.dir.y.atan2(l.dir.x));
                     let c = self.fly(t, m, n, ap.load_factor_rate_g_s, mu, 0.0);
@@ -916,9 +922,13 @@ impl Simulator {
                 }
                 _ => {
                     // Roll-out: lower the nose, brake once the nose wheel is down, stop, disarm.
-                    l.pitch = rate_limit(l.pitch, 0.0, 5f64.to_radians() * self.dt);
+                    l.pitch = rate_limit(
+                        l.pitch,
+                        0.0,
+                        ap.derotation_rate_deg_s.to_radians() * self.dt,
+                    );
                     let brake = l.pitch.abs() < 1f64.to_radians();
-                    if l.stopped_at.is_none() && m.ground_speed < 0.2 && brake {
+                    if l.stopped_at.is_none() && m.ground_speed < ap.stop_speed_m_s && brake {
                         l.stopped_at = Some(t);
                         self.push(t, EventKind::Stopped);
                         self.set_phase(t, Phase::Landed);
