@@ -235,3 +235,21 @@ def test_battery_status_replaces_sys_status(tmp_path):
     assert b["current"] == pytest.approx(-12.34)
     assert b["percentage"] == pytest.approx(0.67)
     assert (b["power_supply_technology"], b["power_supply_health"], b["present"]) == (3, 1, True)
+
+
+def test_mode_names_match_pymavlink(tmp_path):
+    from pymavlink import mavutil
+
+    m, buf, m2 = mav()
+    cases = []
+    for mav_type, table in ((m2.MAV_TYPE_FIXED_WING, mavutil.mode_mapping_apm),
+                            (m2.MAV_TYPE_VTOL_TILTROTOR, mavutil.mode_mapping_apm),
+                            (m2.MAV_TYPE_QUADROTOR, mavutil.mode_mapping_acm)):
+        for custom, name in table.items():
+            m.heartbeat_send(mav_type, m2.MAV_AUTOPILOT_ARDUPILOTMEGA, m2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                             custom, m2.MAV_STATE_ACTIVE)
+            cases.append(name)
+    f = tmp_path / "modes.bin"
+    f.write_bytes(bytes(buf.data))
+    lines, _ = run("convert", f)
+    assert [s["mode"] for s in by_topic(lines, "state")] == cases

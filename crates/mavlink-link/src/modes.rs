@@ -1,6 +1,8 @@
 //! Flight mode names from HEARTBEAT, as MAVROS's `uas_stringify.cpp` (ArduPlane, ArduCopter,
-//! PX4), with the modes ArduPilot added since (ArduPlane 22-26, ArduCopter 21-28) and the
-//! QuadPlane / helicopter vehicle types mapped to their firmware.
+//! PX4), with the modes ArduPilot added since (ArduPlane 13, 22-26, ArduCopter 21-29, named as
+//! pymavlink/MAVProxy name them) and the QuadPlane / helicopter vehicle types mapped to their
+//! firmware. ArduPlane mode 14 is AVOID_ADSB (ArduPlane `mode.h`, pymavlink), not MAVROS's
+//! outdated "LAND".
 
 /// MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.
 pub const MODE_FLAG_CUSTOM_MODE_ENABLED: u8 = 1;
@@ -28,7 +30,7 @@ fn arduplane(m: u32) -> Option<&'static str> {
         11 => "RTL",
         12 => "LOITER",
         13 => "TAKEOFF",
-        14 => "LAND",
+        14 => "AVOID_ADSB",
         15 => "GUIDED",
         16 => "INITIALISING",
         17 => "QSTABILIZE",
@@ -39,7 +41,7 @@ fn arduplane(m: u32) -> Option<&'static str> {
         22 => "QAUTOTUNE",
         23 => "QACRO",
         24 => "THERMAL",
-        25 => "LOITER_ALT_QLAND",
+        25 => "LOITERALTQLAND",
         26 => "AUTOLAND",
         _ => return None,
     })
@@ -75,6 +77,7 @@ fn arducopter(m: u32) -> Option<&'static str> {
         26 => "AUTOROTATE",
         27 => "AUTO_RTL",
         28 => "TURTLE",
+        29 => "RATE_ACRO",
         _ => return None,
     })
 }
