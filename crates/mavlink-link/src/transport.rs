@@ -1,6 +1,7 @@
 //! Transports on tokio, addressed as rust-mavlink spells them: `udpin:HOST:PORT` (bind; replies
-//! go to the last peer that sent), `udpout:HOST:PORT`, `tcpin:HOST:PORT` (server; a new client
-//! replaces a dropped one), `tcpout:HOST:PORT` (client; reconnects with backoff) and
+//! go to the last peer that sent), `udpout:HOST:PORT`, `tcpin:HOST:PORT` (server, one client at a
+//! time: the newest connection replaces the current one, so a GCS that reconnects is served at
+//! once), `tcpout:HOST:PORT` (client; reconnects with backoff) and
 //! `serial:PORT:BAUD` (reopened after an unplug).
 //!
 //! [`Link::open`] starts a task that owns the connection and keeps it up; the caller gets byte
