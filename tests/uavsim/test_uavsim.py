@@ -622,3 +622,33 @@ def test_serial_link_on_a_pseudo_terminal(start_sim):
     assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
     os.close(master)
     os.close(slave)
+
+
+def test_default_profile_through_the_bridge_converter_reaches_the_load_factors(uav_sim_bin, tmp_path):
+    """The default flight's telemetry through the bridge's own conversion (morphwing_mavlink's
+    LinkProcessor, offline over the .tlog): n_z = linear_acceleration.z (FLU) / g of /uav/imu/data
+    reaches +2.5 g and -1 g within 0.05 g, and the release becomes one /wing/release."""
+    import json
+
+    target = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
+    cmd = ["cargo", "build", "--release", "-p", "morphwing_mavlink", "--example", "mavlink_tool"]
+    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=3000)
+    if r.returncode != 0:
+        pytest.fail(f"`{' '.join(cmd)}` failed (the bridge's conversion tool is needed):\n{r.stderr[-3000:]}")
+    tool = target / "release" / "examples" / "mavlink_tool"
+    tlog = tmp_path / "flight.tlog"
+    r = subprocess.run([str(uav_sim_bin), "--batch-tlog", str(tlog)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([str(tool), "tlog-convert", str(tlog), "--print", "imu/data"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    nz, summary = [], None
+    for line in r.stdout.splitlines():
+        d = json.loads(line)
+        if "topic" in d:
+            nz.append(d["msg"]["linear_acceleration"]["z"] / G)
+        elif "per_topic" in d:
+            summary = d
+    assert summary is not None and len(nz) > 1000
+    assert abs(max(nz) - 2.5) <= 0.05 and abs(min(nz) + 1.0) <= 0.05, (max(nz), min(nz))
+    assert summary["per_topic"].get("/wing/release") == 1
