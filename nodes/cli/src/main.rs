@@ -32,6 +32,30 @@ enum Command {
     /// Simulations without ROS.
     #[command(subcommand)]
     Sim(SimCommand),
+    /// Record topics to a rosbag2-compatible MCAP bag, with the live loads monitor.
+    Record(morphwing_recorder::RecordArgs),
+    /// Play bags into ROS 2 with their original timing.
+    Play(morphwing_player::PlayArgs),
+    /// Show what a bag holds, like `ros2 bag info`.
+    Info(morphwing_player::InfoArgs),
+    /// Report on a bag, an .mcap file or a MAVLink .tlog: loads against the limits, deployment,
+    /// link statistics.
+    Report(morphwing_report::ReportArgs),
+    /// Convert a .tlog to a bag, or a bag's /uav/mavlink/from back to a .tlog.
+    Convert(morphwing_player::ConvertArgs),
+    /// Bag maintenance.
+    #[command(subcommand)]
+    Bag(BagCommand),
+    /// Start a set of nodes from a launch configuration.
+    Launch(morphwing_launch::LaunchArgs),
+    /// Live terminal dashboard of a flight test.
+    Monitor(morphwing_monitor::MonitorArgs),
+}
+
+#[derive(Subcommand)]
+enum BagCommand {
+    /// Rebuild a fully indexed bag and its metadata.yaml from what is on disk (after a crash).
+    Recover(morphwing_recorder::RecoverArgs),
 }
 
 #[derive(Subcommand)]
@@ -40,6 +64,10 @@ enum NodeCommand {
     WingDeploySim(morphwing_wing_deploy_sim::DeploySimArgs),
     /// The simulated flight-test UAV: a MAVLink 2 vehicle flying the paper's flight test.
     UavSim(morphwing_uav_sim::Args),
+    /// The MAVLink bridge: vehicle telemetry into ROS 2, link health, wing deploy command.
+    MavlinkBridge(morphwing_mavlink_bridge::BridgeArgs),
+    /// The recorder (as `morphwing record`).
+    Recorder(morphwing_recorder::RecordArgs),
 }
 
 #[derive(Subcommand)]
@@ -77,10 +105,28 @@ fn real_main() -> Result<ExitCode> {
             let summary = runtime()?.block_on(morphwing_uav_sim::run(a))?;
             tracing::info!("{summary:?}");
         }
+        Command::Node(NodeCommand::MavlinkBridge(a)) => {
+            runtime()?.block_on(morphwing_mavlink_bridge::run(a, ros_args))?;
+        }
+        Command::Node(NodeCommand::Recorder(a)) | Command::Record(a) => {
+            runtime()?.block_on(morphwing_recorder::run_record(a, ros_args))?;
+        }
         Command::Sim(SimCommand::Deploy(a)) => {
             let mut out = std::io::stdout().lock();
             morphwing_wing::cli::run_deploy(&a, &mut out)?;
         }
+        Command::Play(a) => runtime()?.block_on(morphwing_player::run_play(a, ros_args))?,
+        Command::Info(a) => morphwing_player::run_info(a, &mut std::io::stdout().lock())?,
+        Command::Report(a) => morphwing_report::run_report(a, &mut std::io::stdout().lock())?,
+        Command::Convert(a) => morphwing_player::run_convert(a, &mut std::io::stdout().lock())?,
+        Command::Bag(BagCommand::Recover(a)) => {
+            morphwing_recorder::run_recover(a, &mut std::io::stdout().lock())?
+        }
+        Command::Launch(a) => {
+            let code = runtime()?.block_on(morphwing_launch::run_launch(a))?;
+            return Ok(ExitCode::from(code.clamp(0, 255) as u8));
+        }
+        Command::Monitor(a) => runtime()?.block_on(morphwing_monitor::run_monitor(a, ros_args))?,
     }
     Ok(ExitCode::SUCCESS)
 }
