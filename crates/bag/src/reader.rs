@@ -120,6 +120,11 @@ pub(crate) enum BlockKind {
     Loose {
         end_offset: u64,
     },
+    /// Complete records decoded from a chunk cut short at the end of the file (a writer killed
+    /// while writing it); held decoded, at most one chunk per file.
+    Salvaged {
+        data: Bytes,
+    },
 }
 
 /// What was found in one storage file.
@@ -451,6 +456,99 @@ impl Scan<'_> {
         }
         None
     }
+}
+
+/// Decode what can be decoded of a chunk that runs past the end of the file: returns the number
+/// of complete messages kept and the latest log time, after adding the block to `idx`.
+fn salvage_torn_chunk(
+    path: &Path,
+    r: &mut PosReader,
+    pos: u64,
+    size: u64,
+    idx: &mut FileIndex,
+) -> Option<(u64, u64)> {
+    let avail = r
+        .read(
+            pos + 9,
+            (size - pos - 9).min(MAX_CHUNK_UNCOMPRESSED) as usize,
+        )
+        .ok()?
+        .to_vec();
+    // Fixed fields; the records length may be a placeholder (!0), so take what is there.
+    let mut d = mcap::Dec::new(&avail);
+    let _start = d.u64("").ok()?;
+    let _end = d.u64("").ok()?;
+    let _usize = d.u64("").ok()?;
+    let _crc = d.u32("").ok()?;
+    let compression = d.string("").ok()?;
+    let _rlen = d.u64("").ok()?;
+    let data = &avail[d.pos()..];
+    let mut out = Vec::new();
+    let limit = MAX_CHUNK_UNCOMPRESSED;
+    let read_partial = |rd: &mut dyn Read, out: &mut Vec<u8>| {
+        let mut buf = vec![0u8; 64 << 10];
+        loop {
+            match rd.read(&mut buf) {
+                Ok(0) | Err(_) => break,
+                Ok(n) => {
+                    out.extend_from_slice(&buf[..n]);
+                    if out.len() as u64 >= limit {
+                        break;
+                    }
+                }
+            }
+        }
+    };
+    match compression.as_str() {
+        "" => out.extend_from_slice(data),
+        "zstd" => {
+            let mut dec = zstd::stream::read::Decoder::with_buffer(data).ok()?;
+            read_partial(&mut dec, &mut out);
+        }
+        "lz4" => {
+            let mut dec = lz4::Decoder::new(data).ok()?;
+            read_partial(&mut dec, &mut out);
+        }
+        _ => return None,
+    }
+    // Keep the complete records only.
+    let mut keep = 0usize;
+    for rec in RecordIter::new(&out) {
+        match rec {
+            Ok((at, opcode, c)) => {
+                if opcode == op::MESSAGE && mcap::parse_message_header(c).is_err() {
+                    break;
+                }
+                keep = at + 9 + c.len();
+            }
+            Err(_) => break,
+        }
+    }
+    out.truncate(keep);
+    let entries = parse_chunk_records(path, pos, &out, &mut idx.schemas, &mut idx.channels).ok()?;
+    if entries.is_empty() {
+        return None;
+    }
+    let mut chans = BTreeSet::new();
+    let (mut s, mut e) = (u64::MAX, 0u64);
+    for en in &entries {
+        chans.insert(en.channel);
+        *idx.channel_counts.entry(en.channel).or_insert(0) += 1;
+        s = s.min(en.log_time);
+        e = e.max(en.log_time);
+    }
+    idx.blocks.push(Block {
+        offset: pos,
+        start: s,
+        end: e,
+        channels: Some(chans),
+        kind: BlockKind::Salvaged {
+            data: Bytes::from(out),
+        },
+        msg_index: BTreeMap::new(),
+        msg_index_len: 0,
+    });
+    Some((entries.len() as u64, e))
 }
 
 pub(crate) fn index_file(path: &Path, opts: &ReadOptions) -> Result<FileIndex> {
@@ -847,6 +945,32 @@ fn scan(
                     continue;
                 }
                 None => {
+                    // The tail. A chunk cut short (ours torn mid-write, or a streaming writer's
+                    // placeholder-length chunk): keep its complete records.
+                    let err = if opcode == op::CHUNK && valid_opcode(opcode) {
+                        match salvage_torn_chunk(path, r, pos, size, idx) {
+                            Some((n, t)) => {
+                                time_pos = time_pos.max(t);
+                                match err {
+                                    BagError::Truncated {
+                                        path,
+                                        offset,
+                                        problem,
+                                    } => BagError::Truncated {
+                                        path,
+                                        offset,
+                                        problem: format!(
+                                            "{problem}; {n} complete messages salvaged from the incomplete chunk"
+                                        ),
+                                    },
+                                    e => e,
+                                }
+                            }
+                            None => err,
+                        }
+                    } else {
+                        err
+                    };
                     idx.damage.push((time_pos, err));
                     break;
                 }
@@ -1346,6 +1470,7 @@ fn block_bytes(b: &Block) -> u64 {
     match &b.kind {
         BlockKind::Chunk { record_len, .. } => *record_len,
         BlockKind::Loose { end_offset } => end_offset - b.offset,
+        BlockKind::Salvaged { data } => data.len() as u64,
     }
 }
 
@@ -1498,6 +1623,11 @@ impl MessageIter {
                 let entries =
                     parse_chunk_records(path, b.offset, &raw, &mut schemas, &mut channels)?;
                 (Bytes::from(raw), entries)
+            }
+            BlockKind::Salvaged { data } => {
+                let entries =
+                    parse_chunk_records(path, b.offset, data, &mut schemas, &mut channels)?;
+                (data.clone(), entries)
             }
             BlockKind::Loose { end_offset } => {
                 let mut buf = vec![0u8; (end_offset - b.offset) as usize];

@@ -4,7 +4,8 @@
 //! Per file:
 //! - intact footer and summary: left alone;
 //! - a valid prefix followed by a torn record or simply no summary (a killed recorder, power
-//!   loss, a full disk): finalized **in place** — the torn tail is cut off, the message indexes
+//!   loss, a full disk): finalized **in place** — the torn tail is cut off (the complete records of
+//!   a chunk cut short are kept, as a new chunk), the message indexes
 //!   of the last chunk are regenerated if they were lost, and a `rosbag2` metadata record, data
 //!   end, summary and footer are appended (the file is read once to check every chunk; what is
 //!   written is proportional to the summary);
@@ -248,8 +249,11 @@ pub fn recover_with(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Recove
                 .all(|(_, e)| matches!(e, BagError::Truncated { .. }));
         let chunks: Vec<&Block> = ix.blocks.iter().collect();
         let indexes_ok = chunks.iter().enumerate().all(|(i, b)| match &b.kind {
+            BlockKind::Salvaged { .. } => true,
             BlockKind::Chunk { .. } => {
                 i + 1 == chunks.len()
+                    || (i + 2 == chunks.len()
+                        && matches!(chunks[i + 1].kind, BlockKind::Salvaged { .. }))
                     || b.channels
                         .as_ref()
                         .is_some_and(|c| c.iter().eq(b.msg_index.keys()))
@@ -319,6 +323,7 @@ fn kept_bytes(ix: &FileIndex) -> u64 {
         k += match &b.kind {
             BlockKind::Chunk { record_len, .. } => record_len + b.msg_index_len,
             BlockKind::Loose { end_offset } => end_offset - b.offset,
+            BlockKind::Salvaged { .. } => 0,
         };
     }
     k
@@ -446,8 +451,55 @@ fn chunk_index(
             compressed_size: header.records_len,
             uncompressed_size: header.uncompressed_size,
         }),
-        BlockKind::Loose { .. } => None,
+        BlockKind::Loose { .. } | BlockKind::Salvaged { .. } => None,
     }
+}
+
+/// A new uncompressed chunk (with CRC) and its message indexes from salvaged records, to be
+/// written at byte `at`; and its chunk index.
+fn salvaged_chunk(path: &Path, b: &Block, data: &[u8], at: u64) -> Result<(Vec<u8>, ChunkIndex)> {
+    let entries = parse_chunk_records(
+        path,
+        b.offset,
+        data,
+        &mut BTreeMap::new(),
+        &mut BTreeMap::new(),
+    )?;
+    let mut out = Vec::with_capacity(data.len() + 128);
+    mcap::put_record(&mut out, mcap::op::CHUNK, |o| {
+        use mcap::Enc;
+        o.put_u64(b.start);
+        o.put_u64(b.end);
+        o.put_u64(data.len() as u64);
+        o.put_u32(crc32fast::hash(data));
+        o.put_str("");
+        o.put_u64(data.len() as u64);
+        o.extend_from_slice(data);
+    });
+    let chunk_length = out.len() as u64;
+    let mut m: BTreeMap<u16, Vec<(u64, u64)>> = BTreeMap::new();
+    for e in entries {
+        m.entry(e.channel)
+            .or_default()
+            .push((e.log_time, (e.start - 9 - mcap::MESSAGE_HEADER_LEN) as u64));
+    }
+    let mut offs = BTreeMap::new();
+    for (ch, v) in &m {
+        offs.insert(*ch, at + out.len() as u64);
+        mcap::put_message_index(&mut out, *ch, v);
+    }
+    let ci = ChunkIndex {
+        message_start_time: b.start,
+        message_end_time: b.end,
+        chunk_start_offset: at,
+        chunk_length,
+        message_index_offsets: offs,
+        message_index_length: out.len() as u64 - chunk_length,
+        compression: String::new(),
+        compressed_size: data.len() as u64,
+        uncompressed_size: data.len() as u64,
+    };
+    Ok((out, ci))
 }
 
 /// A channel's message index entries: (log time, offset in the chunk).
@@ -502,9 +554,19 @@ fn finalize_in_place(path: &Path, ix: &FileIndex, md: &BagMetadata) -> Result<u6
     let mut cis = Vec::new();
     let n = ix.blocks.len();
     for (i, b) in ix.blocks.iter().enumerate() {
+        if let BlockKind::Salvaged { data } = &b.kind {
+            // The torn chunk at the end: cut it and write its complete records as a new chunk.
+            cut = cut.min(b.offset);
+            let (bytes, ci) = salvaged_chunk(path, b, data, cut + tail.len() as u64)?;
+            tail.extend_from_slice(&bytes);
+            cis.push(ci);
+            continue;
+        }
         let BlockKind::Chunk { record_len, .. } = &b.kind else {
             continue;
         };
+        let last_real = i + 1 == n
+            || (i + 2 == n && matches!(ix.blocks[i + 1].kind, BlockKind::Salvaged { .. }));
         let complete = b
             .channels
             .as_ref()
@@ -516,7 +578,7 @@ fn finalize_in_place(path: &Path, ix: &FileIndex, md: &BagMetadata) -> Result<u6
                 b.msg_index.clone(),
                 b.msg_index_len,
             ));
-        } else if i + 1 == n {
+        } else if last_real {
             // The last chunk's message indexes were (partly) lost: cut them and write them anew.
             cut = b.offset + record_len;
             let mut offs = BTreeMap::new();
@@ -634,6 +696,11 @@ fn rewrite(path: &Path, ix: &FileIndex, md: &BagMetadata) -> Result<(u64, PathBu
                     .map_err(|e| BagError::io(path, format!("read at byte {}", b.offset), e))?;
                 put(&mut out, &rec, &mut w)?;
             }
+            BlockKind::Salvaged { data } => {
+                let (bytes, ci) = salvaged_chunk(path, b, data, w)?;
+                put(&mut out, &bytes, &mut w)?;
+                cis.push(ci);
+            }
         }
     }
     let mut mds = Vec::new();
@@ -710,6 +777,6 @@ fn chunks_ok(path: &Path, ix: &FileIndex) -> bool {
                     })
                     .is_ok()
         }
-        BlockKind::Loose { .. } => true,
+        BlockKind::Loose { .. } | BlockKind::Salvaged { .. } => true,
     }) && ix.damage.is_empty()
 }

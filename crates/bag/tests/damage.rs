@@ -284,3 +284,150 @@ fn never_panics_on_random_corruption() {
         }
     }
 }
+
+/// A bag of one chunk of 60 messages (no compression or zstd), its bytes, the chunk offset.
+fn one_chunk_bag(dir: &Path, compression: morphwing_bag::Compression) -> (Vec<Msg>, Vec<u8>, u64) {
+    let sent = small_bag(
+        dir,
+        60,
+        WriterOptions {
+            compression,
+            ..Default::default()
+        },
+    );
+    let file = dir.join(format!(
+        "{}_0.mcap",
+        dir.file_name().unwrap().to_string_lossy()
+    ));
+    let bytes = std::fs::read(&file).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert_eq!(summary.chunk_indexes.len(), 1);
+    (sent, bytes, summary.chunk_indexes[0].chunk_start_offset)
+}
+
+#[test]
+fn torn_chunk_keeps_its_complete_messages() {
+    let d = tempfile::tempdir().unwrap();
+    let (sent, bytes, chunk_at) =
+        one_chunk_bag(&d.path().join("tc"), morphwing_bag::Compression::None);
+    // Each message record: 9 + 22 + CDR (4 + 4 + len + 1).
+    let rec_len = |m: &Msg| 9 + 22 + m.2.len() as u64;
+    let records_at = chunk_at + 9 + 8 + 8 + 8 + 4 + 4 + 8;
+    for cut_msgs in [0usize, 1, 17, 59] {
+        let end_of: u64 = records_at + sent[..cut_msgs].iter().map(rec_len).sum::<u64>();
+        for extra in [0u64, 5] {
+            let cut = (end_of + extra) as usize;
+            let bag = d.path().join(format!("c{cut}"));
+            std::fs::create_dir(&bag).unwrap();
+            std::fs::write(bag.join("tc_0.mcap"), &bytes[..cut]).unwrap();
+            let r = BagReader::open(&bag).unwrap();
+            let (got, errs) = read_all(&r);
+            assert_eq!(
+                got[..],
+                sent[..cut_msgs],
+                "cut after {cut_msgs} messages + {extra} bytes"
+            );
+            assert_eq!(errs.len(), 1);
+            if cut_msgs > 0 {
+                assert!(
+                    errs[0].contains(&format!("{cut_msgs} complete messages salvaged")),
+                    "{}",
+                    errs[0]
+                );
+            }
+            let rep = recover(&bag).unwrap();
+            assert_eq!(rep.messages as usize, cut_msgs);
+            let r = BagReader::open(&bag).unwrap();
+            assert!(!r.needs_recovery(), "{:?}", r.problems());
+            assert_eq!(read_all(&r), (sent[..cut_msgs].to_vec(), vec![]));
+            let b = std::fs::read(bag.join("tc_0.mcap")).unwrap();
+            assert_eq!(
+                mcap::MessageStream::new(&b).unwrap().count(),
+                cut_msgs,
+                "mcap crate agrees"
+            );
+        }
+    }
+}
+
+#[test]
+fn torn_zstd_chunk_and_placeholder_length_chunk() {
+    let d = tempfile::tempdir().unwrap();
+    // ~600 KiB of varied messages in one zstd chunk: several zstd blocks.
+    let dir = d.path().join("tz");
+    let mut w = morphwing_bag::BagWriter::create(
+        &dir,
+        WriterOptions {
+            compression: morphwing_bag::Compression::Zstd { level: 1 },
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    w.add_topic(string_topic("/a")).unwrap();
+    let mut sent = Vec::new();
+    let mut x: u64 = 12345;
+    for i in 0..3000u64 {
+        let s: String = (0..150)
+            .map(|_| {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                (b'a' + (x % 26) as u8) as char
+            })
+            .collect();
+        let data = string_cdr(&s);
+        w.write("/a", i, i, &data).unwrap();
+        sent.push(("/a".to_string(), i, data));
+    }
+    w.close().unwrap();
+    let bytes = std::fs::read(dir.join("tz_0.mcap")).unwrap();
+    let chunk_end = {
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        (summary.chunk_indexes[0].chunk_start_offset + summary.chunk_indexes[0].chunk_length)
+            as usize
+    };
+    // Cut 30 bytes before the chunk ends: a zstd frame cut short keeps what decodes.
+    let bag = d.path().join("z1");
+    std::fs::create_dir(&bag).unwrap();
+    std::fs::write(bag.join("tz_0.mcap"), &bytes[..chunk_end - 30]).unwrap();
+    let (got, errs) = read_all(&BagReader::open(&bag).unwrap());
+    assert!(
+        got.len() > sent.len() / 2 && got.len() < sent.len(),
+        "{} of {} salvaged",
+        got.len(),
+        sent.len()
+    );
+    assert!(got[..] == sent[..got.len()], "a prefix, in order");
+    assert_eq!(errs.len(), 1);
+    recover(&bag).unwrap();
+    assert_eq!(read_all(&BagReader::open(&bag).unwrap()).0, got);
+
+    // A streaming writer's placeholder chunk (as the Rust mcap crate writes before it patches
+    // the lengths): record length and sizes all ones, data cut short.
+    let (sent, mut bytes, chunk_at2) =
+        one_chunk_bag(&d.path().join("tp"), morphwing_bag::Compression::None);
+    let c = chunk_at2 as usize;
+    bytes[c + 1..c + 9].copy_from_slice(&u64::MAX.to_le_bytes());
+    bytes[c + 9 + 16..c + 9 + 24].copy_from_slice(&u64::MAX.to_le_bytes()); // uncompressed_size
+    bytes[c + 9 + 24..c + 9 + 28].copy_from_slice(&u32::MAX.to_le_bytes()); // crc
+    bytes[c + 9 + 32..c + 9 + 40].copy_from_slice(&u64::MAX.to_le_bytes()); // records length
+    let records_at = c + 9 + 40;
+    let n = 25;
+    let cut = records_at + sent[..n].iter().map(|m| 9 + 22 + m.2.len()).sum::<usize>() + 3;
+    let bag = d.path().join("p1");
+    std::fs::create_dir(&bag).unwrap();
+    std::fs::write(bag.join("tp_0.mcap"), &bytes[..cut]).unwrap();
+    let (got, errs) = read_all(&BagReader::open(&bag).unwrap());
+    assert_eq!(got[..], sent[..n]);
+    assert!(
+        errs[0].contains("25 complete messages salvaged"),
+        "{}",
+        errs[0]
+    );
+    let rep = recover(&bag).unwrap();
+    assert_eq!(rep.messages, 25);
+    assert_eq!(
+        read_all(&BagReader::open(&bag).unwrap()),
+        (sent[..n].to_vec(), vec![])
+    );
+}
