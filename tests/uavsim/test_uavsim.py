@@ -652,3 +652,42 @@ def test_default_profile_through_the_bridge_converter_reaches_the_load_factors(u
     assert summary is not None and len(nz) > 1000
     assert abs(max(nz) - 2.5) <= 0.05 and abs(min(nz) + 1.0) <= 0.05, (max(nz), min(nz))
     assert summary["per_topic"].get("/wing/release") == 1
+
+
+def test_default_flight_live_through_the_bridge_core(uav_sim_bin):
+    """uav-sim (udpin) and the bridge core (`mavlink_tool bridge`, udpout) live on localhost at
+    10x speed: the bridge's heartbeat starts the flight, its stream requests are honoured, and
+    the load factor of its /uav/imu/data reaches +2.5 g and -1 g within 0.05 g; the release
+    becomes one /wing/release; the vehicle exits 0 after the landing."""
+    import json
+
+    target = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
+    cmd = ["cargo", "build", "--release", "-p", "morphwing_mavlink", "--example", "mavlink_tool"]
+    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=3000)
+    if r.returncode != 0:
+        pytest.fail(f"`{' '.join(cmd)}` failed (the bridge core's tool is needed):\n{r.stderr[-3000:]}")
+    tool = target / "release" / "examples" / "mavlink_tool"
+    port = free_port()
+    sim = Sim(uav_sim_bin, "--url", f"udpin:127.0.0.1:{port}", "--speedup", "10", "--exit-after-landing",
+              "--linger", "1")
+    try:
+        r = subprocess.run(
+            [str(tool), "bridge", "--url", f"udpout:127.0.0.1:{port}", "--duration", "20",
+             "--topics", "imu/data,/wing/release"],
+            capture_output=True, text=True, timeout=120,
+        )
+        assert r.returncode == 0, r.stderr[-3000:]
+        assert sim.proc.wait(timeout=30) == 0, sim.log_text()
+    finally:
+        sim.stop()
+    nz, releases = [], 0
+    for line in r.stdout.splitlines():
+        d = json.loads(line)
+        if d.get("topic", "").endswith("imu/data"):
+            nz.append(d["msg"]["linear_acceleration"]["z"] / G)
+        elif d.get("topic") == "/wing/release":
+            releases += 1
+    assert len(nz) > 2000, f"only {len(nz)} /uav/imu/data messages"
+    assert abs(max(nz) - 2.5) <= 0.05 and abs(min(nz) + 1.0) <= 0.05, (max(nz), min(nz))
+    assert releases == 1
+    assert "SET_MESSAGE_INTERVAL" in sim.log_text()
