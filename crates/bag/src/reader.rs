@@ -569,7 +569,9 @@ pub(crate) fn index_file_mode(
     let mut r = PosReader::new(&file, size);
     let magic = r
         .read(0, 8)
-        .map_err(|e| BagError::io(path, "read at byte 0", e))?;
+        .map_err(|e| BagError::io(path, "read at byte 0", e))?
+        .to_vec();
+    let magic = magic.as_slice();
     if magic.len() < 8 {
         if mcap::MAGIC.starts_with(magic) {
             return Err(BagError::Truncated {
@@ -583,10 +585,32 @@ pub(crate) fn index_file_mode(
             problem: "too short for the MCAP magic".into(),
         });
     }
+    let mut bad_magic = None;
     if magic != mcap::MAGIC {
-        return Err(BagError::NotMcap {
+        // A damaged magic in front of an MCAP header record is damage, not a foreign file.
+        let pre = r
+            .read(8, 9)
+            .map_err(|e| BagError::io(path, "read at byte 8", e))?
+            .to_vec();
+        let header_follows = pre.len() == 9
+            && pre[0] == op::HEADER
+            && u64::from_le_bytes(pre[1..9].try_into().unwrap_or([0; 8])) < 4096
+            && magic
+                .iter()
+                .zip(mcap::MAGIC.iter())
+                .filter(|(a, b)| a == b)
+                .count()
+                >= 6;
+        if !header_follows {
+            return Err(BagError::NotMcap {
+                path: path.into(),
+                problem: format!("bad magic {magic:02x?}"),
+            });
+        }
+        bad_magic = Some(BagError::Corrupt {
             path: path.into(),
-            problem: format!("bad magic {magic:02x?}"),
+            offset: 0,
+            problem: format!("damaged MCAP magic {magic:02x?}"),
         });
     }
     let mut idx = FileIndex {
@@ -615,6 +639,10 @@ pub(crate) fn index_file_mode(
         metadata_records: Vec::new(),
         resynced: false,
     };
+    if let Some(e) = bad_magic {
+        idx.damage.push((0, e));
+        idx.resynced = true;
+    }
     // Header.
     let pre = r
         .read(8, 9)
@@ -779,7 +807,7 @@ fn read_summary(path: &Path, r: &mut PosReader, size: u64, idx: &mut FileIndex) 
 
         let rec_len = u64::from_le_bytes(hb[1..9].try_into().unwrap_or([0; 8]));
         if rec_len.saturating_add(9) != ci.chunk_length
-            || header.records_at.saturating_add(header.records_len) != rec_len
+            || header.records_at.saturating_add(header.records_len) > rec_len
         {
             idx.damage.push((
                 ci.message_start_time,
@@ -1606,7 +1634,7 @@ impl MessageIter {
                     .records_at
                     .saturating_add(header.records_len)
                     .saturating_add(9)
-                    != *record_len
+                    > *record_len
                 {
                     return Err(BagError::Corrupt {
                         path: path.clone(),

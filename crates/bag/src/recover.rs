@@ -187,6 +187,16 @@ pub fn recover_with(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Recove
             Err(e) => indexes.push((p.clone(), None, Some(e.to_string()))),
         }
     }
+    if indexes.iter().all(|(_, ix, _)| ix.is_none()) {
+        let why: Vec<String> = indexes
+            .iter()
+            .filter_map(|(p, _, e)| e.as_ref().map(|e| format!("{}: {e}", p.display())))
+            .collect();
+        return Err(BagError::Invalid {
+            what: "bag".into(),
+            problem: format!("nothing recoverable: {}", why.join("; ")),
+        });
+    }
     // Phase 2: the bag metadata from what is valid.
     let last_record = indexes
         .iter()
@@ -758,7 +768,7 @@ fn chunks_ok(path: &Path, ix: &FileIndex) -> bool {
                 .records_at
                 .saturating_add(header.records_len)
                 .saturating_add(9)
-                != *record_len
+                > *record_len
             {
                 return false;
             }

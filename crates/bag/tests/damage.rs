@@ -256,6 +256,11 @@ fn garbage_between_records_resyncs_and_missing_summary_scans() {
 
 #[test]
 fn never_panics_on_random_corruption() {
+    fuzz(morphwing_bag::Compression::Zstd { level: 1 }, 7);
+    fuzz(morphwing_bag::Compression::None, 8);
+}
+
+fn fuzz(compression: morphwing_bag::Compression, seed: u64) {
     use rand::{Rng, SeedableRng};
     let d = tempfile::tempdir().unwrap();
     let dir = d.path().join("fz");
@@ -264,14 +269,19 @@ fn never_panics_on_random_corruption() {
         20,
         WriterOptions {
             chunk_size: 200,
-            compression: morphwing_bag::Compression::Zstd { level: 1 },
+            compression,
             ..Default::default()
         },
     );
     let file = dir.join("fz_0.mcap");
     let orig = std::fs::read(&file).unwrap();
-    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
-    for _ in 0..300 {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    // MORPHWING_FUZZ_ITERS raises the count for a longer run.
+    let iters: usize = std::env::var("MORPHWING_FUZZ_ITERS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(300);
+    for _ in 0..iters {
         let mut b = orig.clone();
         for _ in 0..rng.random_range(1..6) {
             let i = rng.random_range(0..b.len());
@@ -281,6 +291,21 @@ fn never_panics_on_random_corruption() {
         if let Ok(r) = BagReader::open(&dir) {
             let _ = read_all(&r);
             let _ = morphwing_bag::BagInfo::from_reader(&r).to_text();
+        }
+        // Every 10th damaged bag is recovered (in a copy): afterwards it must read cleanly, with no
+        // more messages than were sent.
+        if rng.random_range(0..10) == 0 {
+            let rdir = d.path().join("fzr");
+            let _ = std::fs::remove_dir_all(&rdir);
+            std::fs::create_dir(&rdir).unwrap();
+            std::fs::write(rdir.join("fz_0.mcap"), &b).unwrap();
+            if recover(&rdir).is_ok() {
+                let r = BagReader::open(&rdir).unwrap();
+                let (got, errs) = read_all(&r);
+                assert!(errs.is_empty(), "after recovery: {errs:?}");
+                assert!(!r.needs_recovery(), "after recovery: {:?}", r.problems());
+                assert!(got.len() <= 20);
+            }
         }
     }
 }
