@@ -6,7 +6,7 @@
 //! - [`BagReader`] opens a bag directory (with or without `metadata.yaml`, split files,
 //!   metadata v4..v9), a single `.mcap` file, or a crashed/damaged bag, and streams messages in
 //!   log-time order across files in constant memory, yielding every valid message before an error.
-//! - [`recover`] rebuilds fully indexed files and `metadata.yaml` from what is on disk.
+//! - [`recover()`] rebuilds fully indexed files and `metadata.yaml` from what is on disk.
 //! - [`BagInfo`] is `ros2 bag info`, as text or JSON.
 //! - [`qos`] holds QoS profiles with rosbag2's YAML forms and its player/recorder QoS rules.
 //!

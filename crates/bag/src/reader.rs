@@ -1470,7 +1470,7 @@ impl BagReader {
         }
         v
     }
-    /// Whether some file lacks an intact summary or is damaged ([`crate::recover`] fixes it).
+    /// Whether some file lacks an intact summary or is damaged ([`crate::recover()`] fixes it).
     pub fn needs_recovery(&self) -> bool {
         self.inner
             .files

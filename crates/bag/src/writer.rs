@@ -11,16 +11,18 @@
 //! Crash safety (beyond rosbag2): messages are gathered into a chunk in memory; the chunk is
 //! written with one `write` of complete records when it is full **or** when its oldest message
 //! has waited [`FLUSH_TRIGGER_FRACTION`] of `flush_interval`, and the file is `fdatasync`ed at
-//! that flush. So the file on disk is always a valid MCAP prefix plus at most one torn record,
+//! that flush (chunks written because they were full are synced once their oldest message has
+//! waited as long, so a high rate costs one `fdatasync` per interval, not per chunk). So the file
+//! on disk is always a valid MCAP prefix plus at most one torn record,
 //! and a SIGKILL or power loss loses at most the last `flush_interval` of data;
-//! [`crate::recover`] (or just reading, see [`crate::BagReader`]) gets the rest back. The
+//! [`crate::recover()`] (or just reading, see [`crate::BagReader`]) gets the rest back. The
 //! flush deadline is checked on every [`BagWriter::write`] and by [`BagWriter::flush_if_due`],
 //! which a caller with gaps between messages must call periodically (the recorder does so from
 //! its timer; [`crate::ThreadedWriter`] does it itself).
 //!
 //! `metadata.yaml` is written at close and, replaced atomically, at every split (listing the
 //! finished files with their final counts and the newly opened file with none), so a crash in a
-//! long, split recording leaves the finished files playable by rosbag2 even before recovery.
+//! long, split recording leaves the finished files listed for rosbag2 even before recovery.
 
 use crate::error::{BagError, Result};
 use crate::mcap::{
