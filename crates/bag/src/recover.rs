@@ -69,8 +69,8 @@ pub struct FileRecovery {
     pub size_before: u64,
     /// Size after recovery, bytes.
     pub size_after: u64,
-    /// Bytes of the original that are not in the recovered file (torn tail, damaged chunks,
-    /// garbage; the old summary when it was rebuilt), bytes.
+    /// Bytes of the original whose data is not in the recovered file (torn tail, damaged chunks,
+    /// garbage; the old summary when it was rebuilt; salvaged records count as kept), bytes.
     pub bytes_dropped: u64,
     /// Each damage found.
     pub dropped: Vec<Dropped>,
@@ -326,14 +326,23 @@ fn kept_bytes(ix: &FileIndex) -> u64 {
             .iter()
             .all(|(_, e)| matches!(e, BagError::Truncated { .. }))
     {
-        return ix.summary.valid_end;
+        // The valid prefix, plus the records salvaged from a chunk cut short.
+        let salvaged: u64 = ix
+            .blocks
+            .iter()
+            .map(|b| match &b.kind {
+                BlockKind::Salvaged { data } => data.len() as u64,
+                _ => 0,
+            })
+            .sum();
+        return ix.summary.valid_end + salvaged;
     }
     let mut k = 8u64;
     for b in &ix.blocks {
         k += match &b.kind {
             BlockKind::Chunk { record_len, .. } => record_len + b.msg_index_len,
             BlockKind::Loose { end_offset } => end_offset - b.offset,
-            BlockKind::Salvaged { .. } => 0,
+            BlockKind::Salvaged { data } => data.len() as u64,
         };
     }
     k
