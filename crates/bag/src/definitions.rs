@@ -15,11 +15,6 @@ use std::sync::OnceLock;
 /// Max dependency depth (rosbag2's `ROSBAG2_CPP_LOCAL_MESSAGE_DEFINITION_SOURCE_MAX_RECURSION_DEPTH`).
 pub const MAX_RECURSION_DEPTH: u32 = 50;
 
-const PRIMITIVES: &[&str] = &[
-    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
-    "uint32", "int64", "uint64", "string",
-];
-
 #[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
 enum Format {
     Msg,
@@ -34,13 +29,6 @@ fn type_re() -> &'static Regex {
             .unwrap_or_else(|_| unreachable!())
     })
 }
-fn msg_field_re() -> &'static Regex {
-    static R: OnceLock<Regex> = OnceLock::new();
-    R.get_or_init(|| {
-        Regex::new(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
-            .unwrap_or_else(|_| unreachable!())
-    })
-}
 fn idl_include_re() -> &'static Regex {
     static R: OnceLock<Regex> = OnceLock::new();
     R.get_or_init(|| {
@@ -49,20 +37,10 @@ fn idl_include_re() -> &'static Regex {
     })
 }
 
+/// The `.msg` dependencies by rosbag2's rule: the one implementation in `morphwing_msgs::idl`
+/// (which also generates the compiled-in schema texts, so both agree by construction).
 fn msg_deps(text: &str, pkg: &str) -> BTreeSet<String> {
-    let mut d = BTreeSet::new();
-    for c in msg_field_re().captures_iter(text) {
-        let t = &c[1];
-        if PRIMITIVES.contains(&t) {
-            continue;
-        }
-        if t.contains('/') {
-            d.insert(t.to_string());
-        } else {
-            d.insert(format!("{pkg}/{t}"));
-        }
-    }
-    d
+    morphwing_msgs::idl::rosbag2_dependencies(text, pkg)
 }
 
 fn idl_deps(text: &str) -> BTreeSet<String> {
