@@ -21,20 +21,27 @@
 //! The simulation runs on its own fixed step (deterministic for a seed); the wall clock only
 //! paces the sending (`--speedup`). `--batch-tlog FILE` flies the whole profile without
 //! sockets and writes the telemetry as a MAVProxy-style .tlog.
+//!
+//! MAVLink framing, signing, the transports and the tlog writer are `morphwing_mavlink`'s, the
+//! same code the bridge runs: incoming bytes go through its `LinkProcessor` (junk, checksum
+//! errors, truncated frames counted as the bridge counts them), outgoing frames through its
+//! encoder and `Signer` (`--signing-key`, the bridge's key file format). [`link`] adds the
+//! fan-out forms the shared transport lacks (udpin answering every peer, udpbcast, tcpin with
+//! several clients).
 
-pub mod codec;
 pub mod link;
 pub mod streams;
 pub mod vehicle;
 
-use crate::link::{Link, LinkAddress, LinkError};
+use crate::link::{Inbound, LinkAddress, LinkError, LinkOptions, VehicleLink};
 use crate::vehicle::{Vehicle, VehicleConfig};
 use morphwing_flight::{Profile, ProfileError};
+use morphwing_mavlink::signing::KeyError;
+use morphwing_mavlink::tlog::TlogWriter;
+use morphwing_mavlink::{RawFrame, SigningKey};
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::PathBuf;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
-use tokio::sync::mpsc;
 
 /// When the flight test starts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -91,6 +98,21 @@ pub struct Args {
     /// .tlog file (8-byte big-endian Unix time in us, then the MAVLink 2 frame).
     #[arg(long, value_name = "FILE")]
     pub batch_tlog: Option<PathBuf>,
+    /// MAVLink 2 signing key file, as the bridge's: 64 hex digits, 32 raw bytes, or a MAVProxy
+    /// passphrase (one line). Every frame sent is signed; unsigned or wrongly signed frames
+    /// received are rejected (counted, not answered).
+    #[arg(long, value_name = "FILE")]
+    pub signing_key: Option<PathBuf>,
+    /// Signing link id of the vehicle's frames.
+    #[arg(long, value_name = "ID", default_value_t = 0)]
+    pub signing_link_id: u8,
+    /// Seconds between attempts to reach a tcpout server or to reopen a serial port.
+    #[arg(long, value_name = "S", default_value_t = link::DEFAULT_RECONNECT_INTERVAL)]
+    pub reconnect_interval: f64,
+    /// Outgoing frames queued for a peer (each tcpin client) before frames are dropped; a slow
+    /// peer loses frames, it never slows the simulation.
+    #[arg(long, value_name = "FRAMES", default_value_t = link::DEFAULT_SEND_QUEUE)]
+    pub send_queue: usize,
 }
 
 /// Errors of the simulated UAV.
@@ -117,6 +139,9 @@ pub enum UavSimError {
     /// Signal handlers could not be installed.
     #[error("cannot install the signal handlers: {0}")]
     Signals(std::io::Error),
+    /// The signing key file is unreadable or malformed.
+    #[error("--signing-key: {0}")]
+    SigningKey(#[from] KeyError),
 }
 
 /// How a run ended.
@@ -130,14 +155,23 @@ pub struct RunSummary {
     pub sim_time_s: f64,
     /// Frames sent (per peer).
     pub frames_sent: u64,
-    /// Frames received and checked.
+    /// Frames received and accepted (checksum verified; signed, when signing is on).
     pub frames_received: u64,
+    /// Frames not sent: a peer's full queue or socket buffer, no peer, or the connection down.
+    pub frames_dropped: u64,
+    /// Received frames with a checksum mismatch.
+    pub crc_errors: u64,
+    /// Received junk runs, truncated frames and impossible payload lengths.
+    pub parse_errors: u64,
+    /// Received frames rejected by signing.
+    pub signature_errors: u64,
 }
 
 fn vehicle_config(
     args: &Args,
     boot_unix_us: u64,
     start_on_gcs: bool,
+    signing_key: Option<SigningKey>,
 ) -> Result<VehicleConfig, UavSimError> {
     let mut rate_overrides = BTreeMap::new();
     for spec in &args.rates {
@@ -152,7 +186,16 @@ fn vehicle_config(
         start_on_gcs,
         boot_unix_us,
         seed: args.seed,
+        signing_key,
+        signing_link_id: args.signing_link_id,
     })
+}
+
+fn unix_now_ns() -> i64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as i64)
+        .unwrap_or(0)
 }
 
 fn unix_now_us() -> u64 {
@@ -197,9 +240,22 @@ pub async fn run(args: Args) -> Result<RunSummary, UavSimError> {
             args.linger
         )));
     }
+    if !(args.reconnect_interval.is_finite() && args.reconnect_interval > 0.0) {
+        return Err(UavSimError::Argument(format!(
+            "--reconnect-interval must be > 0 s, got {}",
+            args.reconnect_interval
+        )));
+    }
+    if args.send_queue == 0 {
+        return Err(UavSimError::Argument("--send-queue must be >= 1".into()));
+    }
     let profile = Profile::named(&args.profile)?;
+    let key = match &args.signing_key {
+        Some(path) => Some(SigningKey::from_file(path)?),
+        None => None,
+    };
     if let Some(path) = &args.batch_tlog {
-        let cfg = vehicle_config(&args, VehicleConfig::default().boot_unix_us, false)?;
+        let cfg = vehicle_config(&args, VehicleConfig::default().boot_unix_us, false, key)?;
         return write_tlog(profile, cfg, path, args.linger);
     }
     let url = args
@@ -207,9 +263,14 @@ pub async fn run(args: Args) -> Result<RunSummary, UavSimError> {
         .clone()
         .ok_or_else(|| UavSimError::Argument("--url is required (or --batch-tlog)".into()))?;
     let addr = LinkAddress::parse(&url)?;
-    let (in_tx, mut in_rx) = mpsc::channel(4096);
-    let link = Link::open(&addr, in_tx).await?;
-    let cfg = vehicle_config(&args, unix_now_us(), args.start == StartMode::OnGcs)?;
+    let opts = LinkOptions::new(args.send_queue, args.reconnect_interval);
+    let mut link = VehicleLink::open(&addr, &opts).await?;
+    let mut events = link
+        .take_events()
+        .ok_or_else(|| UavSimError::Argument("the link has no event channel".into()))?;
+    let mut inbound = Inbound::new(&url, key.clone());
+    let signing = key.is_some();
+    let cfg = vehicle_config(&args, unix_now_us(), args.start == StartMode::OnGcs, key)?;
     let mut vehicle = Vehicle::new(profile.clone(), cfg);
     tracing::info!(
         url = %url,
@@ -217,6 +278,7 @@ pub async fn run(args: Args) -> Result<RunSummary, UavSimError> {
         seed = args.seed,
         speedup = args.speedup,
         start = ?args.start,
+        signing,
         "uav-sim: vehicle {}/{} up",
         args.sysid,
         args.compid
@@ -234,6 +296,7 @@ pub async fn run(args: Args) -> Result<RunSummary, UavSimError> {
     let mut finished_at_us: Option<u64> = None;
     let mut interrupted = false;
     let mut last_step: Option<(usize, &'static str)> = None;
+    let mut accepted: Vec<RawFrame> = Vec::new();
     // At most 10 s of simulation per wall tick, so that a huge --speedup cannot starve the I/O.
     let max_steps = (10_000_000 / vehicle.dt_us()).max(1);
     loop {
@@ -243,19 +306,27 @@ pub async fn run(args: Args) -> Result<RunSummary, UavSimError> {
                 interrupted = true;
                 break;
             }
-            Some(frame) = in_rx.recv() => {
-                for out in vehicle.handle(&frame) {
-                    let bytes = vehicle.encode(&out);
-                    link.send(bytes);
+            Some(input) = events.recv() => {
+                inbound.on_input(input, &mut accepted);
+                for frame in accepted.drain(..) {
+                    for out in vehicle.handle(&frame) {
+                        if let Some(f) = vehicle.encode(&out) {
+                            link.send(f.bytes());
+                        }
+                    }
                 }
             }
             _ = ticker.tick() => {
+                if signing {
+                    vehicle.advance_signing_clock(unix_now_ns());
+                }
                 let target_us = (wall0.elapsed().as_secs_f64() * args.speedup * 1e6) as u64;
                 let mut n = 0;
                 while vehicle.time_us() <= target_us && n < max_steps {
                     for out in vehicle.tick() {
-                        let bytes = vehicle.encode(&out);
-                        link.send(bytes);
+                        if let Some(f) = vehicle.encode(&out) {
+                            link.send(f.bytes());
+                        }
                     }
                     n += 1;
                 }
@@ -279,27 +350,28 @@ pub async fn run(args: Args) -> Result<RunSummary, UavSimError> {
             }
         }
     }
+    let sent = link.counts();
+    let got = inbound.counts();
     let summary = RunSummary {
         flight_complete: vehicle.finished(),
         interrupted,
         sim_time_s: vehicle.time_us() as f64 / 1e6,
-        frames_sent: link.stats.sent.load(std::sync::atomic::Ordering::Relaxed),
-        frames_received: link
-            .stats
-            .received
-            .load(std::sync::atomic::Ordering::Relaxed),
+        frames_sent: sent.sent,
+        frames_received: got.frames,
+        frames_dropped: sent.dropped,
+        crc_errors: got.crc_errors,
+        parse_errors: got.parse_errors,
+        signature_errors: got.signature_errors,
     };
     tracing::info!(
         sent = summary.frames_sent,
+        dropped = summary.frames_dropped,
         received = summary.frames_received,
-        dropped = link
-            .stats
-            .dropped
-            .load(std::sync::atomic::Ordering::Relaxed),
-        crc_errors = link
-            .stats
-            .crc_errors
-            .load(std::sync::atomic::Ordering::Relaxed),
+        bytes_received = got.bytes,
+        crc_errors = got.crc_errors,
+        parse_errors = got.parse_errors,
+        unknown_msgids = got.unknown_msgids,
+        signature_errors = got.signature_errors,
         sim_time_s = summary.sim_time_s,
         "uav-sim stopped"
     );
@@ -319,8 +391,7 @@ pub fn write_tlog(
         path: path.display().to_string(),
         source,
     };
-    let file = std::fs::File::create(path).map_err(out_err)?;
-    let mut w = std::io::BufWriter::new(file);
+    let mut w = TlogWriter::create(path).map_err(out_err)?;
     let boot = cfg.boot_unix_us;
     let mut vehicle = Vehicle::new(
         profile.clone(),
@@ -335,15 +406,13 @@ pub fn write_tlog(
         indicatif::ProgressStyle::with_template("{spinner} simulated {pos} s  {msg}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
     );
-    let mut frames = 0u64;
     let mut finished_at: Option<u64> = None;
     loop {
         let t = vehicle.time_us();
         for out in vehicle.tick() {
-            let bytes = vehicle.encode(&out);
-            w.write_all(&(boot + t).to_be_bytes()).map_err(out_err)?;
-            w.write_all(&bytes).map_err(out_err)?;
-            frames += 1;
+            if let Some(f) = vehicle.encode(&out) {
+                w.write_frame(boot + t, f.bytes()).map_err(out_err)?;
+            }
         }
         if t.is_multiple_of(1_000_000) {
             bar.set_position(t / 1_000_000);
@@ -362,12 +431,17 @@ pub fn write_tlog(
         }
     }
     bar.finish_and_clear();
-    w.flush().map_err(out_err)?;
+    let frames = w.records();
+    w.finish().map_err(out_err)?;
     Ok(RunSummary {
         flight_complete: vehicle.finished(),
         interrupted: false,
         sim_time_s: vehicle.time_us() as f64 / 1e6,
         frames_sent: frames,
         frames_received: 0,
+        frames_dropped: 0,
+        crc_errors: 0,
+        parse_errors: 0,
+        signature_errors: 0,
     })
 }

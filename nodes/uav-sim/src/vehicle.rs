@@ -9,13 +9,14 @@
 // common.xml but ArduPilot still honours them and ground stations still send them.
 #![allow(deprecated)]
 
-use crate::codec::{self, RawFrame};
 use crate::streams::{self, Schedule};
+use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::*;
-use mavlink::{MavHeader, Message as _};
 use morphwing_flight::atmosphere::G0;
 use morphwing_flight::frames;
 use morphwing_flight::{Event, EventKind, Phase, Profile, ReleaseResponse, Sample, Simulator};
+use morphwing_mavlink::frame::{self, CHECKSUM_LEN, HEADER_LEN_V2, STX_V2};
+use morphwing_mavlink::{RawFrame, Signer, SigningKey, Version};
 use std::collections::BTreeMap;
 
 /// ArduPlane flight-mode numbers (HEARTBEAT custom_mode; ardupilotmega.xml PLANE_MODE).
@@ -64,6 +65,11 @@ pub struct VehicleConfig {
     pub boot_unix_us: u64,
     /// Noise seed (also reported as the parameter MW_SEED).
     pub seed: u64,
+    /// MAVLink 2 signing key: every frame sent is signed (the signature timestamp follows the
+    /// vehicle clock, boot + simulation time, so a batch run signs deterministically).
+    pub signing_key: Option<SigningKey>,
+    /// Signing link id written into the signatures (ArduPilot: the MAVLink channel, 0 first).
+    pub signing_link_id: u8,
 }
 
 impl Default for VehicleConfig {
@@ -75,6 +81,8 @@ impl Default for VehicleConfig {
             start_on_gcs: false,
             boot_unix_us: 1_767_225_600_000_000, // 2026-01-01T00:00:00Z, fixed for batch runs
             seed: 0,
+            signing_key: None,
+            signing_link_id: 0,
         }
     }
 }
@@ -110,6 +118,7 @@ pub struct Vehicle {
     tick: u64,
     dt_us: u64,
     seq: u8,
+    signer: Option<Signer>,
     last: Option<Sample>,
     wing_rel: Option<(u32, Vec<u64>)>,
     gcs_seen: bool,
@@ -162,12 +171,20 @@ impl Vehicle {
         let sim = Simulator::new(profile, cfg.seed);
         let dt_us = (sim.dt() * 1e6).round().max(1.0) as u64;
         let schedule = Schedule::new(dt_us, &cfg.rate_overrides);
+        let signer = cfg.signing_key.clone().map(|k| {
+            Signer::new(
+                k,
+                cfg.signing_link_id,
+                (cfg.boot_unix_us as i64).saturating_mul(1000),
+            )
+        });
         let mut v = Self {
             sim,
             schedule,
             tick: 0,
             dt_us,
             seq: 0,
+            signer,
             last: None,
             wing_rel: None,
             gcs_seen: false,
@@ -220,21 +237,48 @@ impl Vehicle {
         &self.cfg
     }
 
-    /// Encodes `out` as a MAVLink 2 frame with the vehicle's next sequence number.
-    pub fn encode(&mut self, out: &Outgoing) -> Vec<u8> {
-        let seq = self.seq;
-        self.seq = self.seq.wrapping_add(1);
-        match out {
-            Outgoing::Msg(m) => codec::encode(seq, self.cfg.sysid, self.cfg.compid, m.as_ref()),
-            Outgoing::Raw { msgid, payload } => codec::frame_v2(
-                seq,
-                self.cfg.sysid,
-                self.cfg.compid,
-                *msgid,
-                payload,
-                MavMessage::extra_crc(*msgid),
-            ),
+    /// Unix time of the vehicle clock (boot + simulation time), ns.
+    pub fn unix_time_ns(&self) -> i64 {
+        (self.cfg.boot_unix_us.saturating_add(self.time_us()) as i64).saturating_mul(1000)
+    }
+
+    /// Whether outgoing frames are signed.
+    pub fn signing(&self) -> bool {
+        self.signer.is_some()
+    }
+
+    /// Moves the signature clock forward to `unix_ns` (the wall clock of a live run, so that
+    /// signatures never fall behind real time when `--speedup` is below 1); it never goes back.
+    pub fn advance_signing_clock(&mut self, unix_ns: i64) {
+        if let Some(s) = &mut self.signer {
+            s.update_clock(unix_ns);
         }
+    }
+
+    /// Encodes `out` as a MAVLink 2 frame with the vehicle's next sequence number, signed when
+    /// signing is on. `None` (nothing sent, the sequence number not used) for a raw payload of a
+    /// message id the dialect does not know or longer than 255 bytes.
+    pub fn encode(&mut self, out: &Outgoing) -> Option<RawFrame> {
+        let (sysid, compid, seq) = (self.cfg.sysid, self.cfg.compid, self.seq);
+        let frame = match out {
+            Outgoing::Msg(m) => frame::encode_frame(Version::V2, seq, sysid, compid, m.as_ref()),
+            Outgoing::Raw { msgid, payload } => {
+                let f = raw_frame(seq, sysid, compid, *msgid, payload);
+                if f.is_none() {
+                    tracing::error!(msgid, len = payload.len(), "raw payload not encodable");
+                }
+                f?
+            }
+        };
+        self.seq = self.seq.wrapping_add(1);
+        let now = self.unix_time_ns();
+        Some(match &mut self.signer {
+            Some(s) => {
+                s.update_clock(now);
+                s.sign(&frame)
+            }
+            None => frame,
+        })
     }
 
     /// Advances the simulation one step and returns what is due at that step's time: event
@@ -652,33 +696,30 @@ impl Vehicle {
 
     /// Handles one frame from a ground station; returns the answers to send.
     pub fn handle(&mut self, frame: &RawFrame) -> Vec<Outgoing> {
-        if frame.sysid == self.cfg.sysid && frame.compid == self.cfg.compid {
+        let (sysid, compid) = (frame.sysid(), frame.compid());
+        if sysid == self.cfg.sysid && compid == self.cfg.compid {
             // Our own frame reflected back (a loop): ignore.
             return Vec::new();
         }
         if !self.gcs_seen {
             self.gcs_seen = true;
-            tracing::info!(
-                sysid = frame.sysid,
-                compid = frame.compid,
-                "ground station heard"
-            );
+            tracing::info!(sysid, compid, "ground station heard");
             if self.cfg.start_on_gcs && !self.sim.flight_started() {
                 self.sim.start_flight();
             }
         }
         let header = MavHeader {
-            system_id: u32::from(frame.sysid),
-            component_id: frame.compid,
-            sequence: frame.seq,
+            system_id: u32::from(sysid),
+            component_id: compid,
+            sequence: frame.seq(),
         };
         match frame.decode() {
             Ok(msg) => self.handle_message(header, &msg),
             Err(e) => {
-                if frame.msgid == 76 || frame.msgid == 75 {
+                if frame.msgid() == 76 || frame.msgid() == 75 {
                     return self.unknown_command(frame);
                 }
-                tracing::debug!(msgid = frame.msgid, error = %e, "undecodable frame ignored");
+                tracing::debug!(msgid = frame.msgid(), error = %e, "undecodable frame ignored");
                 Vec::new()
             }
         }
@@ -689,7 +730,11 @@ impl Vehicle {
     fn unknown_command(&mut self, frame: &RawFrame) -> Vec<Outgoing> {
         // COMMAND_LONG: 7 floats, then command (u16), target_system, target_component.
         // COMMAND_INT: 4 floats, 2 i32, 1 float, then command, target_system, target_component.
-        let p = frame.padded(35);
+        // MAVLink 2 trims trailing zeros: pad the payload back.
+        let mut p = [0u8; 35];
+        let got = frame.payload();
+        let n = got.len().min(p.len());
+        p[..n].copy_from_slice(&got[..n]);
         let off = 28;
         let command = u16::from_le_bytes([p[off], p[off + 1]]);
         let (ts, tc) = (p[off + 2], p[off + 3]);
@@ -702,8 +747,8 @@ impl Vehicle {
         payload.push(MavResult::MAV_RESULT_UNSUPPORTED as u8);
         payload.push(0); // progress
         payload.extend_from_slice(&0i32.to_le_bytes()); // result_param2
-        payload.push(frame.sysid);
-        payload.push(frame.compid);
+        payload.push(frame.sysid());
+        payload.push(frame.compid());
         while payload.last() == Some(&0) && payload.len() > 1 {
             payload.pop();
         }
@@ -979,4 +1024,22 @@ impl Vehicle {
         }
         Ok((id, hz))
     }
+}
+
+/// A MAVLink 2 frame (unsigned) of a raw `payload` of message `msgid`, for contents the dialect's
+/// types cannot hold (a COMMAND_ACK for a command id the dialect does not know). `None` for an
+/// unknown message id or a payload the dialect does not allow.
+///
+/// Adapter: `morphwing_mavlink::FrameEncoder` encodes typed messages only; this goes once it has
+/// a raw-payload encoder.
+fn raw_frame(seq: u8, sysid: u8, compid: u8, msgid: u32, payload: &[u8]) -> Option<RawFrame> {
+    let info = morphwing_mavlink::dialect::msg_info(msgid)?;
+    let len = u8::try_from(payload.len()).ok()?;
+    let id = msgid.to_le_bytes();
+    let mut b = Vec::with_capacity(HEADER_LEN_V2 + payload.len() + CHECKSUM_LEN);
+    b.extend_from_slice(&[STX_V2, len, 0, 0, seq, sysid, compid, id[0], id[1], id[2]]);
+    b.extend_from_slice(payload);
+    let crc = morphwing_mavlink::crc::frame_crc(&b[1..], info.crc_extra);
+    b.extend_from_slice(&crc.to_le_bytes());
+    RawFrame::from_bytes(&b).ok()
 }

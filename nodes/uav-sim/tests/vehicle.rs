@@ -2,14 +2,34 @@
 
 use mavlink::dialects::ardupilotmega::*;
 use morphwing_flight::Profile;
-use morphwing_uav_sim::codec::{self, FrameParser, RawFrame};
+use morphwing_mavlink::{FrameEncoder, FrameParser, ParseEvent, RawFrame};
 use morphwing_uav_sim::vehicle::{Outgoing, Vehicle, VehicleConfig};
 
-fn frame_from_gcs(msg: &MavMessage) -> RawFrame {
-    let bytes = codec::encode(0, 255, 190, msg);
+/// The first frame the shared parser finds in `bytes`.
+fn parse_one(bytes: &[u8]) -> Option<RawFrame> {
     let mut p = FrameParser::new();
-    p.push(&bytes);
-    p.next_frame().expect("a frame")
+    p.push(bytes);
+    p.finish();
+    std::iter::from_fn(|| p.next_event()).find_map(|e| match e {
+        ParseEvent::Frame { frame, .. } => Some(frame),
+        ParseEvent::Error(_) => None,
+    })
+}
+
+fn frame_from_gcs(msg: &MavMessage) -> RawFrame {
+    let bytes = FrameEncoder::new(255, 190).encode(msg);
+    parse_one(bytes.bytes()).expect("a frame")
+}
+
+/// `frame` (MAVLink 2, unsigned) with its payload replaced and the checksum recomputed: what a
+/// peer with a newer dialect may send.
+fn with_payload(frame: &RawFrame, payload: &[u8], crc_extra: u8) -> Vec<u8> {
+    let mut f = frame.bytes()[..10].to_vec();
+    f[1] = payload.len() as u8;
+    f.extend_from_slice(payload);
+    let crc = morphwing_mavlink::crc::frame_crc(&f[1..], crc_extra);
+    f.extend(crc.to_le_bytes());
+    f
 }
 
 fn gripper(instance: f32, action: f32) -> MavMessage {
@@ -103,21 +123,19 @@ fn an_unknown_command_gets_a_raw_unsupported_ack() {
     payload[28..30].copy_from_slice(&45678u16.to_le_bytes());
     payload[30] = 1;
     payload[31] = 1;
-    let bytes = codec::frame_v2(3, 255, 190, 76, &payload, 152);
-    let mut p = FrameParser::new();
-    p.push(&bytes);
-    let frame = p.next_frame().expect("CRC ok");
+    let known = frame_from_gcs(&gripper(1.0, 0.0));
+    let bytes = with_payload(&known, &payload, 152);
+    let frame = parse_one(&bytes).expect("CRC ok");
     assert!(frame.decode().is_err(), "the dialect cannot decode it");
     let out = v.handle(&frame);
     let Some(Outgoing::Raw { msgid, payload }) = out.first() else {
         panic!("{out:?}")
     };
     assert_eq!(*msgid, 77);
-    let encoded = v.encode(&out[0]);
-    let mut p = FrameParser::new();
-    p.push(&encoded);
-    let ack = p.next_frame().expect("our ACK has a valid CRC");
-    let pl = ack.padded(10);
+    let encoded = v.encode(&out[0]).expect("encodable");
+    let ack = parse_one(encoded.bytes()).expect("our ACK has a valid CRC");
+    let mut pl = ack.payload().to_vec();
+    pl.resize(10, 0);
     assert_eq!(u16::from_le_bytes([pl[0], pl[1]]), 45678);
     assert_eq!(pl[2], MavResult::MAV_RESULT_UNSUPPORTED as u8);
     assert_eq!((pl[8], pl[9]), (255, 190));
