@@ -410,10 +410,15 @@ async fn resolve(a: &str) -> Result<SocketAddr, LinkError> {
 }
 
 async fn bind_udp(a: &str) -> Result<UdpSocket, LinkError> {
-    UdpSocket::bind(a).await.map_err(|source| LinkError::Open {
+    let open = |source| LinkError::Open {
         what: format!("UDP socket on {a}"),
         source,
-    })
+    };
+    let socket = UdpSocket::bind(a).await.map_err(open)?;
+    // Until the reactor has seen the new socket writable, `try_send_to` refuses at once
+    // (WouldBlock): wait for that once, so that the first frames are not dropped.
+    socket.writable().await.map_err(open)?;
+    Ok(socket)
 }
 
 /// Receives datagrams; with `learn_peers` > 0 every new sender becomes a peer (the oldest is
@@ -575,6 +580,7 @@ pub struct Inbound {
     events: Vec<LinkEvent>,
     outputs: Vec<morphwing_mavlink::convert::Output>,
     rejections: u64,
+    last_peer: Option<String>,
 }
 
 impl Inbound {
@@ -588,6 +594,7 @@ impl Inbound {
             events: Vec::new(),
             outputs: Vec::new(),
             rejections: 0,
+            last_peer: None,
         }
     }
 
@@ -628,11 +635,24 @@ impl Inbound {
                     .on_bytes(&data, recv_ns, &mut events, &mut outputs)
             }
             Incoming::Connected(peer) => {
-                tracing::info!(%peer, source = input.source, "peer connected")
+                // A new peer at info; the same one again (a reopened serial port, a reconnected
+                // server, whose drop the transport has logged) at debug.
+                if input.source != 0 || self.last_peer.as_ref() != Some(&peer) {
+                    tracing::info!(%peer, source = input.source, "peer connected");
+                } else {
+                    tracing::debug!(%peer, "peer connected again");
+                }
+                if input.source == 0 {
+                    self.last_peer = Some(peer);
+                }
             }
             Incoming::Reconnected => self.processor(input.source).stats_mut().on_reconnect(),
             Incoming::Disconnected(reason) => {
-                tracing::info!(%reason, source = input.source, "peer disconnected");
+                if input.source != 0 {
+                    tracing::info!(%reason, client = input.source, "client gone");
+                } else {
+                    tracing::debug!(%reason, "link down");
+                }
                 if let Some(p) = self.sources.get_mut(&input.source) {
                     // What was buffered of the stream is decided now (a cut frame counts).
                     let now = now_ns();
