@@ -691,3 +691,219 @@ def test_default_flight_live_through_the_bridge_core(uav_sim_bin):
     assert abs(max(nz) - 2.5) <= 0.05 and abs(min(nz) + 1.0) <= 0.05, (max(nz), min(nz))
     assert releases == 1
     assert "SET_MESSAGE_INTERVAL" in sim.log_text()
+
+
+# --- the link on morphwing_mavlink: fan-out forms, junk, signing ------------------------------
+
+
+ANSI = __import__("re").compile(r"\x1b\[[0-9;]*m")
+
+
+def stop_counts(sim):
+    """SIGTERM, then the counters of the vehicle's `uav-sim stopped` log line."""
+    import re
+
+    sim.proc.send_signal(signal.SIGTERM)
+    assert sim.proc.wait(timeout=10) == 0, sim.log_text()
+    line = [ln for ln in ANSI.sub("", sim.log_text()).splitlines() if "uav-sim stopped" in ln]
+    assert line, "no `uav-sim stopped` line:\n" + sim.log_text()
+    return {k: int(v) for k, v in re.findall(r"(\w+)=(\d+)\b", line[-1])}
+
+
+def junk_stream(mavobj):
+    """Noise, a HEARTBEAT with a broken checksum, a frame cut short by the next one, and bytes
+    that only look like a start of frame; ends with a valid HEARTBEAT."""
+    hb = lambda: bytearray(  # noqa: E731
+        mavobj.heartbeat_encode(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0).pack(mavobj)
+    )
+    bad = hb()
+    bad[-1] ^= 0x5A
+    cut = hb()[:9]
+    return b"\x00\x01line noise\xfd\x13" + bytes(bad) + b"junk" + bytes(cut) + bytes(hb())
+
+
+def test_junk_over_udp_and_tcp_is_counted_and_the_vehicle_keeps_answering(start_sim):
+    port = free_port()
+    sim = start_sim("--url", f"udpin:127.0.0.1:{port}", "--start", "immediately")
+    conn = gcs_udp(port)
+    assert wait_for(conn, "HEARTBEAT", 15) is not None
+    for _ in range(3):
+        conn.write(junk_stream(conn.mav))
+    ack = command_ack(conn, mav.MAV_CMD_REQUEST_MESSAGE, [mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION])
+    assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
+    c = stop_counts(sim)
+    assert c["crc_errors"] == 3, c
+    assert c["parse_errors"] >= 6, c
+    assert c["received"] >= 4, c
+
+    port = free_port(socket.SOCK_STREAM)
+    sim = start_sim("--url", f"tcpin:127.0.0.1:{port}", "--start", "immediately")
+    s = None
+    end = time.monotonic() + 20
+    while s is None and time.monotonic() < end:
+        try:
+            s = socket.create_connection(("127.0.0.1", port), timeout=1)
+        except OSError:
+            time.sleep(0.2)
+    assert s is not None, sim.log_text()
+    gcs = mav.MAVLink(None, srcSystem=255, srcComponent=190)
+    # The stream in 7-byte pieces: frames and junk split anywhere.
+    data = junk_stream(gcs) + gcs.command_long_encode(
+        1, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0
+    ).pack(gcs)
+    for k in range(0, len(data), 7):
+        s.sendall(data[k : k + 7])
+        time.sleep(0.002)
+    parser = mav.MAVLink(None)
+    parser.robust_parsing = True
+    ack = None
+    end = time.monotonic() + 10
+    s.settimeout(0.2)
+    while ack is None and time.monotonic() < end:
+        try:
+            chunk = s.recv(65536)
+        except socket.timeout:
+            continue
+        for m in parser.parse_buffer(chunk) or []:
+            if m.get_type() == "COMMAND_ACK" and m.command == mav.MAV_CMD_REQUEST_MESSAGE:
+                ack = m
+    assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED, sim.log_text()
+    s.close()
+    c = stop_counts(sim)
+    assert c["crc_errors"] == 1 and c["parse_errors"] >= 2 and c["received"] == 2, c
+
+
+def test_tcpin_serves_two_clients_at_once(start_sim):
+    port = free_port(socket.SOCK_STREAM)
+    sim = start_sim("--url", f"tcpin:127.0.0.1:{port}", "--start", "immediately")
+    conns = []
+    end = time.monotonic() + 20
+    while len(conns) < 2 and time.monotonic() < end:
+        try:
+            conns.append(mavutil.mavlink_connection(
+                f"tcp:127.0.0.1:{port}", source_system=255 - len(conns), source_component=190,
+                dialect="ardupilotmega", retries=0,
+            ))
+        except Exception:
+            time.sleep(0.2)
+    assert len(conns) == 2, sim.log_text()
+    a, b = conns
+    assert wait_for(a, "HEARTBEAT", 10) is not None and wait_for(b, "HEARTBEAT", 10) is not None
+    # The second connection does not take the stream away from the first.
+    time.sleep(1.0)
+    drain(a)
+    drain(b)
+    assert len([m for m in collect(a, 2.0) if m.get_type() == "ATTITUDE"]) >= 30
+    assert len([m for m in collect(b, 2.0) if m.get_type() == "ATTITUDE"]) >= 30
+    # Each one's command is answered (answers go to every client; each finds its own).
+    cmd = mav.MAV_CMD_REQUEST_MESSAGE
+    for conn, sysid in ((a, 255), (b, 254)):
+        conn.mav.command_long_send(1, 1, cmd, 0, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+        ack = wait_for(conn, "COMMAND_ACK", 5, lambda m: m.command == cmd and m.target_system == sysid)
+        assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
+
+
+def test_udpin_streams_to_every_ground_station(start_sim):
+    port = free_port()
+    start_sim("--url", f"udpin:127.0.0.1:{port}", "--start", "immediately")
+    a = gcs_udp(port)
+    b = mavutil.mavlink_connection(
+        f"udpout:127.0.0.1:{port}", source_system=254, source_component=190, dialect="ardupilotmega"
+    )
+    assert wait_for(a, "HEARTBEAT", 15) is not None and wait_for(b, "HEARTBEAT", 15) is not None
+    # Both keep sending heartbeats; both keep getting the 50 Hz IMU.
+    end = time.monotonic() + 2.5
+    got = {id(a): 0, id(b): 0}
+    next_hb = 0.0
+    while time.monotonic() < end:
+        if time.monotonic() >= next_hb:
+            hello(a)
+            hello(b)
+            next_hb = time.monotonic() + 1.0
+        for c in (a, b):
+            m = c.recv_match(type="HIGHRES_IMU", blocking=True, timeout=0.01)
+            got[id(c)] += m is not None
+    assert got[id(a)] >= 50 and got[id(b)] >= 50, got
+
+
+def test_udpbcast_broadcasts_and_hears_the_answer(start_sim):
+    port = free_port()
+    listener = mavutil.mavlink_connection(f"udpin:0.0.0.0:{port}", source_system=255, source_component=190,
+                                          dialect="ardupilotmega")
+    # 127.255.255.255: the loopback network's broadcast address (needs SO_BROADCAST).
+    sim = start_sim("--url", f"udpbcast:127.255.255.255:{port}", "--start", "immediately")
+    hb = wait_for(listener, "HEARTBEAT", 15, keep_alive=False)
+    assert hb is not None and hb.type == mav.MAV_TYPE_FIXED_WING, sim.log_text()
+    # pymavlink's udpin answers the address it heard from: the vehicle's socket.
+    ack = command_ack(listener, mav.MAV_CMD_DO_GRIPPER, [2, 0])
+    assert ack is not None and ack.result == mav.MAV_RESULT_DENIED
+
+
+def write_key(tmp_path, name, passphrase):
+    """A MAVProxy-style passphrase key file and its 32-byte key (SHA-256 of the passphrase)."""
+    import hashlib
+
+    path = tmp_path / name
+    path.write_text(passphrase + "\n")
+    return path, hashlib.sha256(passphrase.encode("ascii")).digest()
+
+
+def test_signing_against_pymavlink(start_sim, tmp_path):
+    keyfile, key = write_key(tmp_path, "key.txt", "morphwing flight test")
+    port = free_port()
+    sim = start_sim("--url", f"udpin:127.0.0.1:{port}", "--signing-key", str(keyfile), "--rate", "HIGHRES_IMU=5")
+    # An unsigned ground station: the vehicle's frames reach it, signed, but nothing it sends is
+    # accepted: no answer to its command, and its heartbeat does not start the flight.
+    plain = gcs_udp(port)
+    hb = wait_for(plain, "HEARTBEAT", 15)
+    assert hb is not None, sim.log_text()
+    assert hb.get_msgbuf()[2] & 0x01, "the vehicle's frames must be signed"
+    plain.mav.command_long_send(1, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                                0, 0, 0, 0, 0, 0)
+    assert wait_for(plain, "COMMAND_ACK", 2.0) is None
+    hbs = [m for m in collect(plain, 1.5) if m.get_type() == "HEARTBEAT"]
+    assert hbs and all(h.custom_mode == 0 and not h.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED for h in hbs)
+    # A ground station with the wrong key: pymavlink rejects every vehicle frame.
+    wrong = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=250, source_component=190,
+                                       dialect="ardupilotmega")
+    wrong.setup_signing(__import__("hashlib").sha256(b"not the key").digest(), sign_outgoing=True)
+    assert wait_for(wrong, "HEARTBEAT", 3.0) is None
+    assert wrong.mav.signing.badsig_count > 0 and wrong.mav.signing.goodsig_count == 0
+    # With the key: every frame verifies, commands are answered, the heartbeat starts the flight.
+    good = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190,
+                                      dialect="ardupilotmega")
+    good.setup_signing(key, sign_outgoing=True)
+    ack = command_ack(good, mav.MAV_CMD_REQUEST_MESSAGE, [mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION])
+    assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED, sim.log_text()
+    st = wait_for(good, "STATUSTEXT", 10, lambda m: "Flight test started" in m.text)
+    assert st is not None
+    collect(good, 1.0)
+    assert good.mav.signing.goodsig_count > 20 and good.mav.signing.badsig_count == 0
+    c = stop_counts(sim)
+    assert c["signature_errors"] >= 3, c
+
+
+def test_signed_batch_tlog_verifies_with_pymavlink(uav_sim_bin, tmp_path):
+    keyfile, key = write_key(tmp_path, "key.txt", "batch key")
+    tlog = tmp_path / "signed.tlog"
+    r = subprocess.run([str(uav_sim_bin), "--batch-tlog", str(tlog), "--signing-key", str(keyfile),
+                        "--profile", "gusts"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    counts = {}
+    for k, name in ((key, "right"), (b"\x01" * 32, "wrong")):
+        conn = mavutil.mavlink_connection(str(tlog), dialect="ardupilotmega")
+        # The batch clock starts on 2026-01-01: accept streams from any time.
+        conn.setup_signing(k, sign_outgoing=False, initial_timestamp=0)
+        n = 0
+        while conn.recv_match(blocking=False) is not None:
+            n += 1
+        counts[name] = (n, conn.mav.signing.goodsig_count, conn.mav.signing.badsig_count)
+    n, good, bad = counts["right"]
+    assert n > 10000 and good >= n - 1 and bad == 0, counts
+    assert counts["wrong"][1] == 0 and counts["wrong"][2] > 10000, counts
+    # A bad key file is an error naming it.
+    bad_key = tmp_path / "empty.key"
+    bad_key.write_text("")
+    r = subprocess.run([str(uav_sim_bin), "--batch-tlog", str(tmp_path / "x.tlog"), "--signing-key", str(bad_key)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode != 0 and str(bad_key) in r.stderr, r.stderr

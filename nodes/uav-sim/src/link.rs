@@ -223,16 +223,8 @@ impl VehicleLink {
         let cap = opts.transport.channel_capacity.max(1);
         match addr {
             LinkAddress::Mavlink(Address::UdpIn(a)) => {
-                let (tx, rx) = mpsc::channel(cap);
                 let socket = bind_udp(a).await?;
-                Ok(Self::udp(
-                    socket,
-                    Vec::new(),
-                    opts.max_udp_peers,
-                    tx,
-                    rx,
-                    counters,
-                ))
+                Ok(Self::udp(socket, Vec::new(), opts.max_udp_peers, cap))
             }
             LinkAddress::UdpBcast(a) => {
                 let dest = resolve(a).await?;
@@ -248,8 +240,7 @@ impl VehicleLink {
                         what: "SO_BROADCAST".into(),
                         source,
                     })?;
-                let (tx, rx) = mpsc::channel(cap);
-                Ok(Self::udp(socket, vec![dest], 0, tx, rx, counters))
+                Ok(Self::udp(socket, vec![dest], 0, cap))
             }
             LinkAddress::Mavlink(Address::TcpIn(a)) => {
                 let listener = TcpListener::bind(a)
@@ -300,14 +291,9 @@ impl VehicleLink {
         }
     }
 
-    fn udp(
-        socket: UdpSocket,
-        peers: Vec<SocketAddr>,
-        learn_peers: usize,
-        tx: mpsc::Sender<Input>,
-        rx: mpsc::Receiver<Input>,
-        counters: Arc<FanCounters>,
-    ) -> VehicleLink {
+    /// A UDP link sending to `peers`, learning up to `learn_peers` more from what it receives.
+    fn udp(socket: UdpSocket, peers: Vec<SocketAddr>, learn_peers: usize, cap: usize) -> Self {
+        let (tx, rx) = mpsc::channel(cap);
         let local_addr = socket.local_addr().ok();
         let socket = Arc::new(socket);
         let peers = Arc::new(Mutex::new(peers));
@@ -320,7 +306,7 @@ impl VehicleLink {
         VehicleLink {
             out: Out::Udp { socket, peers },
             rx: Some(rx),
-            counters,
+            counters: Arc::default(),
             tasks: vec![task],
             local_addr,
         }
