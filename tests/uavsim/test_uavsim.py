@@ -907,3 +907,36 @@ def test_signed_batch_tlog_verifies_with_pymavlink(uav_sim_bin, tmp_path):
     r = subprocess.run([str(uav_sim_bin), "--batch-tlog", str(tmp_path / "x.tlog"), "--signing-key", str(bad_key)],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode != 0 and str(bad_key) in r.stderr, r.stderr
+
+
+def test_tcpout_waits_for_the_server_and_reconnects(start_sim):
+    """tcpout is morphwing_mavlink's transport: it keeps trying until the ground station's
+    server is up, and comes back after the server goes away and returns."""
+    port = free_port(socket.SOCK_STREAM)
+    sim = start_sim("--url", f"tcpout:127.0.0.1:{port}", "--start", "immediately")
+    time.sleep(1.5)  # the vehicle is already retrying
+    for attempt in range(2):
+        server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        server.bind(("127.0.0.1", port))
+        server.listen(1)
+        server.settimeout(10)
+        try:
+            conn, _ = server.accept()
+        except socket.timeout:
+            pytest.fail(f"the vehicle did not connect (attempt {attempt}):\n" + sim.log_text())
+        parser = mav.MAVLink(None)
+        parser.robust_parsing = True
+        conn.settimeout(0.2)
+        hb = None
+        end = time.monotonic() + 5
+        while hb is None and time.monotonic() < end:
+            try:
+                data = conn.recv(65536)
+            except socket.timeout:
+                continue
+            hb = next((m for m in parser.parse_buffer(data) or [] if m.get_type() == "HEARTBEAT"), None)
+        assert hb is not None and hb.type == mav.MAV_TYPE_FIXED_WING, sim.log_text()
+        conn.close()
+        server.close()
+    assert sim.proc.poll() is None

@@ -1,13 +1,16 @@
 //! The vehicle's link: rust-mavlink address spellings, and the transports of
-//! `morphwing_mavlink::transport` where they behave as a vehicle must (`udpout`, `tcpout`,
-//! `serial`, with their reconnection).
+//! `morphwing_mavlink::transport` where they behave as a vehicle must (`udpout`, `serial`, with
+//! their reconnection).
 //!
-//! Three forms need a behaviour the shared transport does not have, and are served here by a
-//! small fan-out adapter that yields the same [`Incoming`] events:
+//! Four forms need a behaviour the shared transport does not have, and are served here by a
+//! small adapter that yields the same [`Incoming`] events:
 //! - `udpin` answers *every* peer heard (up to [`LinkOptions::max_udp_peers`]), not only the
 //!   last one: MAVProxy and the bridge can both listen to one vehicle;
 //! - `udpbcast` sends to a broadcast address (SO_BROADCAST) and hears replies from anyone;
-//! - `tcpin` serves several clients at once, each with its own queue.
+//! - `tcpin` serves several clients at once, each with its own queue;
+//! - `tcpout`: the shared one abandons a connection attempt whenever a frame is queued meanwhile
+//!   (so a streaming vehicle leaves dead connections in the server's backlog); until that is
+//!   fixed there, the tcpin client code serves it.
 //!
 //! Sending never blocks the simulation: a peer that cannot keep up loses frames (counted in
 //! [`SendCounts::dropped`]). Incoming bytes of every source go through
@@ -21,7 +24,7 @@ use morphwing_mavlink::transport::{self, Address, Incoming, TransportConfig, Tra
 use morphwing_mavlink::{FrameCheck, RawFrame, SigningKey, Verifier};
 use std::collections::HashMap;
 use std::net::SocketAddr;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
@@ -104,10 +107,11 @@ impl std::fmt::Display for LinkAddress {
 /// How the link is opened.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LinkOptions {
-    /// Settings of the `morphwing_mavlink` transports (udpout, tcpout, serial): reconnection
-    /// delays [s], UDP silence timeout [s], channel capacity [frames].
+    /// Settings of the `morphwing_mavlink` transports (udpout, serial), and of tcpout's retries:
+    /// reconnection delays [s] (tcpout retries every `reconnect_min`), UDP silence timeout [s],
+    /// channel capacity [frames].
     pub transport: TransportConfig,
-    /// Outgoing queue of each tcpin client [frames].
+    /// Outgoing queue of each TCP connection (tcpin clients, tcpout) [frames].
     pub client_queue: usize,
     /// Most udpin peers answered at once.
     pub max_udp_peers: usize,
@@ -180,8 +184,11 @@ struct FanCounters {
 type Clients = Arc<Mutex<Vec<mpsc::Sender<Arc<Vec<u8>>>>>>;
 
 enum Out {
-    /// A `morphwing_mavlink` transport.
-    Shared(transport::Link),
+    /// A `morphwing_mavlink` transport, and whether its connection is up.
+    Shared {
+        link: transport::Link,
+        up: Arc<AtomicBool>,
+    },
     /// A UDP socket answering a list of peers.
     Udp {
         socket: Arc<UdpSocket>,
@@ -219,7 +226,6 @@ impl VehicleLink {
     /// Opens `addr`. Server addresses (udpin, tcpin) and udpbcast bind now, so a bad address
     /// fails here; clients (udpout, tcpout, serial) keep trying in the background.
     pub async fn open(addr: &LinkAddress, opts: &LinkOptions) -> Result<VehicleLink, LinkError> {
-        let counters = Arc::new(FanCounters::default());
         let cap = opts.transport.channel_capacity.max(1);
         match addr {
             LinkAddress::Mavlink(Address::UdpIn(a)) => {
@@ -250,44 +256,73 @@ impl VehicleLink {
                         source,
                     })?;
                 let local_addr = listener.local_addr().ok();
-                let clients: Clients = Arc::new(Mutex::new(Vec::new()));
-                let (tx, rx) = mpsc::channel(cap);
-                let task = tokio::spawn(accept_clients(
-                    listener,
-                    clients.clone(),
-                    opts.client_queue.max(1),
-                    tx,
-                ));
-                Ok(VehicleLink {
-                    out: Out::Tcp { clients },
-                    rx: Some(rx),
-                    counters,
-                    tasks: vec![task],
-                    local_addr,
-                })
+                Ok(Self::tcp(cap, local_addr, |clients, tx| {
+                    accept_clients(listener, clients, opts.client_queue.max(1), tx)
+                }))
+            }
+            LinkAddress::Mavlink(Address::TcpOut(a)) => {
+                // Not the shared tcpout: it abandons its connection attempt whenever a frame is
+                // queued meanwhile, and a streaming vehicle always has one queued, so servers
+                // see connections that close at once. Until that is fixed there, the stream
+                // client of tcpin serves one connection at a time.
+                let retry = Duration::from_secs_f64(opts.transport.reconnect_min.max(0.01));
+                let queue = opts.client_queue.max(1);
+                Ok(Self::tcp(cap, None, |clients, tx| {
+                    connect_client(a.clone(), retry, clients, queue, tx)
+                }))
             }
             LinkAddress::Mavlink(a) => {
                 let mut link = transport::Link::open(a.clone(), opts.transport.clone()).await?;
                 let local_addr = link.local_addr;
-                // The link's events, relabelled with their source.
+                // The link's events, relabelled with their source; they also tell whether the
+                // connection is up. Frames are only queued while it is: one queued while down
+                // would go out seconds late, and would cut short the transport's wait between
+                // attempts.
+                let up = Arc::new(AtomicBool::new(false));
                 let (tx, rx) = mpsc::channel(cap);
                 let (_, mut events) = mpsc::channel(1);
                 std::mem::swap(&mut link.rx, &mut events);
+                let up2 = up.clone();
                 let task = tokio::spawn(async move {
                     while let Some(event) = events.recv().await {
+                        match &event {
+                            Incoming::Connected(_) | Incoming::Reconnected => {
+                                up2.store(true, Ordering::Relaxed)
+                            }
+                            Incoming::Disconnected(_) => up2.store(false, Ordering::Relaxed),
+                            Incoming::Datagram { .. } | Incoming::Bytes { .. } => {}
+                        }
                         if tx.send(Input { source: 0, event }).await.is_err() {
                             return;
                         }
                     }
                 });
                 Ok(VehicleLink {
-                    out: Out::Shared(link),
+                    out: Out::Shared { link, up },
                     rx: Some(rx),
-                    counters,
+                    counters: Arc::default(),
                     tasks: vec![task],
                     local_addr,
                 })
             }
+        }
+    }
+
+    /// A TCP link whose connections `serve` runs.
+    fn tcp<F: Future<Output = ()> + Send + 'static>(
+        cap: usize,
+        local_addr: Option<SocketAddr>,
+        serve: impl FnOnce(Clients, mpsc::Sender<Input>) -> F,
+    ) -> Self {
+        let clients: Clients = Arc::default();
+        let (tx, rx) = mpsc::channel(cap);
+        let task = tokio::spawn(serve(clients.clone(), tx));
+        VehicleLink {
+            out: Out::Tcp { clients },
+            rx: Some(rx),
+            counters: Arc::default(),
+            tasks: vec![task],
+            local_addr,
         }
     }
 
@@ -326,8 +361,8 @@ impl VehicleLink {
     pub fn send(&self, frame: &[u8]) {
         let c = &self.counters;
         match &self.out {
-            Out::Shared(link) => {
-                if link.tx.try_send(frame.to_vec()).is_err() {
+            Out::Shared { link, up } => {
+                if !up.load(Ordering::Relaxed) || link.tx.try_send(frame.to_vec()).is_err() {
                     c.dropped.fetch_add(1, Ordering::Relaxed);
                 }
             }
@@ -363,17 +398,17 @@ impl VehicleLink {
             sent: self.counters.sent.load(Ordering::Relaxed),
             dropped: self.counters.dropped.load(Ordering::Relaxed),
         };
-        if let Out::Shared(link) = &self.out {
+        if let Out::Shared { link, .. } = &self.out {
             s.sent += link.counters.frames_out.load(Ordering::Relaxed);
             s.dropped += link.counters.frames_dropped.load(Ordering::Relaxed);
         }
         s
     }
 
-    /// How many peers the link currently sends to (1 for the shared transports).
+    /// How many peers the link currently sends to (a shared transport: 1 while connected).
     pub fn peer_count(&self) -> usize {
         match &self.out {
-            Out::Shared(_) => 1,
+            Out::Shared { up, .. } => usize::from(up.load(Ordering::Relaxed)),
             Out::Udp { peers, .. } => peers.lock().map(|p| p.len()).unwrap_or(0),
             Out::Tcp { clients } => clients
                 .lock()
@@ -463,18 +498,13 @@ async fn accept_clients(
     loop {
         match listener.accept().await {
             Ok((stream, from)) => {
-                let _ = stream.set_nodelay(true);
-                let (qtx, qrx) = mpsc::channel(queue);
-                if let Ok(mut c) = clients.lock() {
-                    c.push(qtx);
-                }
                 let id = next_id;
                 next_id += 1;
-                let event = Incoming::Connected(from.to_string());
-                if tx.send(Input { source: id, event }).await.is_err() {
+                let Some(q) = register(&stream, from.to_string(), id, &clients, queue, &tx).await
+                else {
                     return;
-                }
-                tokio::spawn(serve_client(stream, id, qrx, tx.clone()));
+                };
+                tokio::spawn(serve_client(stream, id, q, tx.clone()));
             }
             Err(e) => {
                 tracing::warn!(error = %e, "TCP accept");
@@ -484,8 +514,60 @@ async fn accept_clients(
     }
 }
 
-/// One tcpin client: its queue is written by a task of its own (a slow client only fills its
-/// queue), its bytes are read until it closes.
+/// Adds a new TCP connection, source `id`, to the clients and reports it; its queue, or `None`
+/// when the link is closed.
+async fn register(
+    stream: &TcpStream,
+    peer: String,
+    id: u64,
+    clients: &Clients,
+    queue: usize,
+    tx: &mpsc::Sender<Input>,
+) -> Option<mpsc::Receiver<Arc<Vec<u8>>>> {
+    let _ = stream.set_nodelay(true);
+    let (qtx, qrx) = mpsc::channel(queue);
+    if let Ok(mut c) = clients.lock() {
+        c.push(qtx);
+    }
+    let event = Incoming::Connected(peer);
+    tx.send(Input { source: id, event }).await.ok()?;
+    Some(qrx)
+}
+
+/// tcpout: connects to `remote`, serves the connection until it drops, and tries again every
+/// `retry`. Each connection is a source of its own (numbered from 1).
+async fn connect_client(
+    remote: String,
+    retry: Duration,
+    clients: Clients,
+    queue: usize,
+    tx: mpsc::Sender<Input>,
+) {
+    let mut id = 0u64;
+    loop {
+        match TcpStream::connect(&remote).await {
+            Ok(stream) => {
+                id += 1;
+                if let Ok(mut c) = clients.lock() {
+                    c.clear();
+                }
+                let Some(q) = register(&stream, remote.clone(), id, &clients, queue, &tx).await
+                else {
+                    return;
+                };
+                serve_client(stream, id, q, tx.clone()).await;
+            }
+            Err(e) => tracing::debug!(%remote, error = %e, "tcpout: connect failed, retrying"),
+        }
+        if tx.is_closed() {
+            return;
+        }
+        tokio::time::sleep(retry).await;
+    }
+}
+
+/// One TCP stream (a tcpin client, the tcpout connection): its queue is written by a task of its
+/// own (a slow peer only fills its queue), its bytes are read until it closes.
 async fn serve_client(
     stream: TcpStream,
     id: u64,

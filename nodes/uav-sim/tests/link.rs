@@ -12,15 +12,17 @@ use std::time::{Duration, Instant};
 use tokio::io::AsyncReadExt;
 use tokio::net::UdpSocket;
 
+/// What a ground station sends once a second.
 fn heartbeat() -> MavMessage {
-    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: 0,
+    let mut hb = HEARTBEAT_DATA {
         mavtype: MavType::MAV_TYPE_GCS,
         autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-        base_mode: MavModeFlag::empty(),
-        system_status: MavState::MAV_STATE_ACTIVE,
         mavlink_version: 3,
-    })
+        ..HEARTBEAT_DATA::default()
+    };
+    hb.system_status = MavState::MAV_STATE_ACTIVE;
+    hb.base_mode = MavModeFlag::empty();
+    MavMessage::HEARTBEAT(hb)
 }
 
 fn gcs_frames(n: usize) -> Vec<RawFrame> {
