@@ -10,7 +10,7 @@ binary. Measured, alternating the two binaries so that machine load hits both al
 1. batch: `--batch-tlog` of the profile (the whole flight as fast as possible): wall time and the
    child's CPU time, median and best of `--repeat` runs; and whether both write the same bytes;
 2. real time: `--url udpout:127.0.0.1:PORT --start immediately` at `--speedup 1` for
-   `--live-seconds` after a 2 s warm-up, a UDP socket draining what arrives: the process's CPU
+   `--live-seconds` (at `--live-speedup`, default 1) after a 2 s warm-up, a UDP socket draining what arrives: the process's CPU
    time (utime + stime from /proc) per wall second, and the frames received.
 
 Both processes are pinned to CPU 0 when `taskset` exists. Prints a table and one JSON line.
@@ -67,7 +67,7 @@ def proc_cpu_s(pid):
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def live_once(binary, seconds):
+def live_once(binary, seconds, speedup):
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     sock.settimeout(0.2)
@@ -85,7 +85,8 @@ def live_once(binary, seconds):
 
     t = threading.Thread(target=drain, daemon=True)
     t.start()
-    p = subprocess.Popen(pinned([str(binary), "--url", f"udpout:127.0.0.1:{port}", "--start", "immediately"]),
+    p = subprocess.Popen(pinned([str(binary), "--url", f"udpout:127.0.0.1:{port}", "--start", "immediately",
+                                 "--speedup", str(speedup)]),
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         time.sleep(2.0)
@@ -109,6 +110,7 @@ def main():
     ap.add_argument("--repeat", type=int, default=9)
     ap.add_argument("--live-seconds", type=float, default=20.0)
     ap.add_argument("--profile", default="default")
+    ap.add_argument("--live-speedup", type=float, default=1.0, help="--speedup of the real-time runs")
     a = ap.parse_args()
     after = a.after or build_after()
     bins = {"before": a.before, "after": after}
@@ -127,7 +129,7 @@ def main():
         tlog_bytes = outs["after"].stat().st_size
     for _ in range(2):
         for k, b in bins.items():
-            cpu, rate = live_once(b, a.live_seconds / 2)
+            cpu, rate = live_once(b, a.live_seconds / 2, a.live_speedup)
             res[k].setdefault("live_cpu", []).append(cpu)
             res[k].setdefault("live_frames_per_s", []).append(rate)
     summary = {
@@ -135,6 +137,7 @@ def main():
         "load_avg": os.getloadavg(),
         "profile": a.profile,
         "repeat": a.repeat,
+        "live_speedup": a.live_speedup,
         "tlog_identical": identical,
         "tlog_bytes": tlog_bytes,
     }
