@@ -507,11 +507,18 @@ async fn tcp_out(
     let mut attempt = 0u32;
     let mut first = true;
     loop {
-        let stream = tokio::select! {
-            r = TcpStream::connect(&remote) => r,
-            f = out.recv() => {
-                match f { None => return, Some(_) => { c.frames_dropped.fetch_add(1, Ordering::Relaxed); } }
-                continue;
+        // Keep the connect going while frames queued meanwhile are dropped (and counted): a
+        // streaming sender always has one waiting, and abandoning the connect for it would never
+        // let the connection complete.
+        let connect = TcpStream::connect(&remote);
+        tokio::pin!(connect);
+        let stream = loop {
+            tokio::select! {
+                r = &mut connect => break r,
+                f = out.recv() => match f {
+                    None => return,
+                    Some(_) => { c.frames_dropped.fetch_add(1, Ordering::Relaxed); }
+                },
             }
         };
         let stream = match stream {
@@ -643,6 +650,12 @@ async fn serial(
                             Ok(()) => {
                                 c.bytes_out.fetch_add(frame.len() as u64, Ordering::Relaxed);
                                 c.frames_out.fetch_add(1, Ordering::Relaxed);
+                            }
+                            // The peer is not reading (write timeout): drop and count the
+                            // frame; only a real error (unplug) reopens the port.
+                            Err(e) if e.kind() == std::io::ErrorKind::TimedOut
+                                || e.kind() == std::io::ErrorKind::WouldBlock => {
+                                c.frames_dropped.fetch_add(1, Ordering::Relaxed);
                             }
                             Err(e) => { c.frames_dropped.fetch_add(1, Ordering::Relaxed); break format!("serial write error: {e}"); }
                         }
