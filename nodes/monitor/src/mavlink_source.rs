@@ -143,13 +143,14 @@ fn frame_updates(f: &RawFrame, target: (u8, u8), out: &mut Vec<Update>) {
     if f.sysid() != target.0 || (target.1 != 0 && f.compid() != target.1) {
         return;
     }
-    // Only messages that carry time_boot_ms and come often (ATTITUDE 30, SYSTEM_TIME 2) or
-    // announce the release (NAMED_VALUE_INT 252) are decoded a second time.
-    if !matches!(f.msgid(), 2 | 30 | 252) {
+    // Only messages that carry time_boot_ms and come often (ATTITUDE 30, ATTITUDE_QUATERNION
+    // 31, SYSTEM_TIME 2) or announce the release (NAMED_VALUE_INT 252) are decoded again.
+    if !matches!(f.msgid(), 2 | 30 | 31 | 252) {
         return;
     }
     match f.decode() {
         Ok(MavMessage::ATTITUDE(a)) => out.push(Update::VehicleClock(a.time_boot_ms)),
+        Ok(MavMessage::ATTITUDE_QUATERNION(a)) => out.push(Update::VehicleClock(a.time_boot_ms)),
         Ok(MavMessage::SYSTEM_TIME(t)) => out.push(Update::VehicleClock(t.time_boot_ms)),
         Ok(MavMessage::NAMED_VALUE_INT(n)) => {
             let end = n.name.iter().position(|&b| b == 0).unwrap_or(n.name.len());

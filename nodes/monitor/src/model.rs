@@ -333,6 +333,8 @@ pub enum Connection {
     Lost,
     /// ROS: the bridge's `/uav/link` and `/uav/state` have gone silent.
     BridgeSilent,
+    /// Frames arrive, but never a HEARTBEAT of the target system (wrong `--target-sysid`?).
+    NoHeartbeat,
 }
 
 impl Connection {
@@ -343,6 +345,7 @@ impl Connection {
             Connection::Connected => "CONNECTED",
             Connection::Lost => "LOST",
             Connection::BridgeSilent => "BRIDGE SILENT",
+            Connection::NoHeartbeat => "NO HEARTBEAT",
         }
     }
 }
@@ -458,6 +461,16 @@ impl MonitorState {
             if link_silent && state_silent {
                 return Connection::BridgeSilent;
             }
+        }
+        if state.is_none()
+            && let Some(l) = link
+            && !l.value.connected
+        {
+            return if l.value.frames_received > 0 {
+                Connection::NoHeartbeat
+            } else {
+                Connection::NoData
+            };
         }
         // The latest of the two reports decides.
         let from_state = state.map(|s| (s.rx_ns, s.value.connected));
@@ -977,6 +990,18 @@ mod tests {
         lost.connected = false;
         m.apply(Update::Vehicle(lost), T0 + 10_000_000_000);
         assert_eq!(m.state().connection(T0 + 10_000_000_000), Connection::Lost);
+
+        // Frames but no HEARTBEAT of the target.
+        let mut n = model(mav());
+        let frames_only = LinkStatus {
+            connected: false,
+            frames_received: 10,
+            heartbeat_age: f64::INFINITY,
+            ..Default::default()
+        };
+        n.apply(Update::Link(frames_only), T0);
+        assert_eq!(n.state().connection(T0), Connection::NoHeartbeat);
+        assert_eq!(n.state().heartbeat_age(T0), None);
 
         // ROS: the first (latched) state is no heartbeat; the link's age is extrapolated.
         let mut r = model(ros());

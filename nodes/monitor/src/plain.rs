@@ -4,7 +4,7 @@
 //! words `none`; units are in the key names (SI, angles in degrees).
 //!
 //! Keys, in order: `time` (UTC, ISO 8601), `src`, `connected` (`true`/`false`), `link`
-//! (CONNECTED, LOST, NO_DATA, BRIDGE_SILENT), `hb_age_s`, `mode`, `armed`, `roll_deg`,
+//! (CONNECTED, LOST, NO_DATA, NO_HEARTBEAT, BRIDGE_SILENT), `hb_age_s`, `mode`, `armed`, `roll_deg`,
 //! `pitch_deg`, `hdg_deg`, `airspeed_mps`, `groundspeed_mps`, `alt_m` (AMSL), `rel_alt_m`,
 //! `climb_mps`, `nz_g`, `nz_status`, `nz_src` (`node`/`local`), `nz_peak_pos_g`,
 //! `nz_peak_neg_g`, `wing` (phase), `t_rel_s`, `locked` (`n/N`, or `n/a` without lock states),
