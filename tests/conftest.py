@@ -70,22 +70,28 @@ def require_env() -> None:
         )
 
 
+_workspace_built = False
+
+
 def cargo_build(package: str, *, example: str | None = None, bin: str | None = None) -> pathlib.Path:
-    """Builds (if needed) and returns the path of a binary or example of the workspace."""
-    args = ["cargo", "build", "--quiet", "-p", package]
-    if PROFILE == "release":
-        args.append("--release")
-    if example:
-        args += ["--example", example]
-    if bin:
-        args += ["--bin", bin]
-    r = subprocess.run(args, cwd=REPO, capture_output=True, text=True)
-    if r.returncode != 0:
-        pytest.fail(f"cargo build of {package} {example or bin or ''} failed:\n{r.stderr[-4000:]}")
+    """Builds (if needed) and returns the path of a binary or example of the workspace.
+
+    It builds the whole workspace with every target, exactly as tests/run-all.sh does, once per
+    session: a per-package build (`-p`) unifies dependency features differently and would rebuild
+    shared crates (and the next workspace build would rebuild them again)."""
+    global _workspace_built
+    if not _workspace_built:
+        args = ["cargo", "build", "--quiet", "--workspace", "--all-targets"]
+        if PROFILE == "release":
+            args.append("--release")
+        r = subprocess.run(args, cwd=REPO, capture_output=True, text=True)
+        if r.returncode != 0:
+            pytest.fail(f"cargo build of the workspace failed:\n{r.stderr[-4000:]}")
+        _workspace_built = True
     d = TARGET / PROFILE
     path = d / "examples" / example if example else d / (bin or package)
     if not path.is_file():
-        pytest.fail(f"{path} was not built")
+        pytest.fail(f"{path} was not built (package {package})")
     return path
 
 

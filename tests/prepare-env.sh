@@ -71,3 +71,14 @@ if [ "$(cat "$_mw_ws/.msgs.sha256" 2>/dev/null)" != "$_mw_msgs_want" ]; then
   echo "$_mw_msgs_want" > "$_mw_ws/.msgs.sha256"
 fi
 
+
+# tmux, for the monitor's screen tests (Debian package; installed when missing and we may).
+if ! command -v tmux >/dev/null 2>&1; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+    echo "morphwing: installing tmux (Debian package) for the monitor's screen tests" >&2
+    (apt-get install -y -qq tmux >/dev/null 2>&1 || { apt-get update -qq >/dev/null 2>&1 && apt-get install -y -qq tmux >/dev/null 2>&1; }) \
+      || echo "morphwing: WARNING: could not install tmux; the monitor's screen tests will fail" >&2
+  else
+    echo "morphwing: WARNING: tmux is missing (Debian package tmux); the monitor's screen tests will fail" >&2
+  fi
+fi

@@ -24,25 +24,10 @@ _built: Path | None = None
 
 
 def bagtool() -> Path:
-    """Build `cargo build --release -p morphwing_bag --examples` once; fail clearly if it can't."""
-    global _built
-    if _built is None:
-        r = subprocess.run(
-            ["cargo", "build", "--release", "-p", "morphwing_bag", "--examples"],
-            cwd=REPO,
-            capture_output=True,
-            text=True,
-        )
-        if r.returncode != 0:
-            raise RuntimeError(
-                "could not build the bagtool example (cargo build --release -p morphwing_bag --examples):\n"
-                + r.stderr[-4000:]
-            )
-        exe = target_dir() / "release" / "examples" / "bagtool"
-        if not exe.is_file():
-            raise RuntimeError(f"bagtool was built but {exe} does not exist (CARGO_TARGET_DIR?)")
-        _built = exe
-    return _built
+    """The bagtool example, built with the workspace (conftest.built); fails clearly if it can't."""
+    from conftest import built
+
+    return built("morphwing_bag", example="bagtool")
 
 
 def run(*args, check=True, **kw) -> subprocess.CompletedProcess:

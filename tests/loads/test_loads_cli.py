@@ -24,27 +24,10 @@ TLOG = FIXTURES / "tlog" / "uavlogviewer_vtol.tlog"
 
 @pytest.fixture(scope="session")
 def loads_bin():
-    """Builds morphwing-loads (debug) and returns its path."""
-    cmd = [
-        "cargo", "build", "-p", "morphwing_loads", "--bin", "morphwing-loads",
-        "--message-format=json-render-diagnostics",
-    ]
-    try:
-        p = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, check=False)
-    except FileNotFoundError:
-        pytest.fail("cargo is not installed: cannot build morphwing-loads")
-    assert p.returncode == 0, f"cargo build failed:\n{p.stderr[-4000:]}"
-    exe = None
-    for line in p.stdout.splitlines():
-        try:
-            m = json.loads(line)
-        except json.JSONDecodeError:
-            continue
-        if m.get("reason") == "compiler-artifact" and m.get("executable"):
-            if m["target"]["name"] == "morphwing-loads":
-                exe = m["executable"]
-    assert exe, "cargo did not report the morphwing-loads executable"
-    return exe
+    """Built with the workspace in release (conftest.built), as every test binary."""
+    from conftest import built
+
+    return built("morphwing_loads", bin="morphwing-loads")
 
 
 def run(exe, *args, check=True):

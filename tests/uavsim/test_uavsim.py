@@ -50,18 +50,9 @@ DEFAULT_RATES = {
 
 @pytest.fixture(scope="session")
 def uav_sim_bin():
-    target = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
-    cmd = ["cargo", "build", "--release", "-p", "morphwing_uav_sim", "--examples"]
-    try:
-        r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=3000)
-    except FileNotFoundError:
-        pytest.fail("cargo is not on PATH: cannot build the uav-sim example binary")
-    if r.returncode != 0:
-        pytest.fail(f"`{' '.join(cmd)}` failed in {REPO}:\n{r.stderr[-4000:]}")
-    binary = target / "release" / "examples" / "uav_sim"
-    if not binary.exists():
-        pytest.fail(f"the build succeeded but {binary} does not exist")
-    return binary
+    from conftest import built
+
+    return built("morphwing_uav_sim", example="uav_sim")
 
 
 def free_port(kind=socket.SOCK_DGRAM):
@@ -630,12 +621,9 @@ def test_default_profile_through_the_bridge_converter_reaches_the_load_factors(u
     reaches +2.5 g and -1 g within 0.05 g, and the release becomes one /wing/release."""
     import json
 
-    target = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
-    cmd = ["cargo", "build", "--release", "-p", "morphwing_mavlink", "--example", "mavlink_tool"]
-    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=3000)
-    if r.returncode != 0:
-        pytest.fail(f"`{' '.join(cmd)}` failed (the bridge's conversion tool is needed):\n{r.stderr[-3000:]}")
-    tool = target / "release" / "examples" / "mavlink_tool"
+    from conftest import built
+
+    tool = built("morphwing_mavlink", example="mavlink_tool")
     tlog = tmp_path / "flight.tlog"
     r = subprocess.run([str(uav_sim_bin), "--batch-tlog", str(tlog)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
@@ -661,12 +649,9 @@ def test_default_flight_live_through_the_bridge_core(uav_sim_bin):
     becomes one /wing/release; the vehicle exits 0 after the landing."""
     import json
 
-    target = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
-    cmd = ["cargo", "build", "--release", "-p", "morphwing_mavlink", "--example", "mavlink_tool"]
-    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=3000)
-    if r.returncode != 0:
-        pytest.fail(f"`{' '.join(cmd)}` failed (the bridge core's tool is needed):\n{r.stderr[-3000:]}")
-    tool = target / "release" / "examples" / "mavlink_tool"
+    from conftest import built
+
+    tool = built("morphwing_mavlink", example="mavlink_tool")
     port = free_port()
     sim = Sim(uav_sim_bin, "--url", f"udpin:127.0.0.1:{port}", "--speedup", "10", "--exit-after-landing",
               "--linger", "1")

@@ -30,29 +30,15 @@ MODELS = ["paper-chain", "nonlinear", "coupled"]
 
 @pytest.fixture(scope="session")
 def deploy_bin():
-    """The crate's `deploy` example (debug build), or MORPHWING_WING_DEPLOY_BIN."""
+    """Built with the workspace in release (conftest.built), as every test binary."""
     given = os.environ.get("MORPHWING_WING_DEPLOY_BIN")
     if given:
         if not pathlib.Path(given).is_file():
             pytest.fail(f"MORPHWING_WING_DEPLOY_BIN={given} does not exist")
         return pathlib.Path(given)
-    cmd = ["cargo", "build", "-p", "morphwing_wing", "--example", "deploy", "--message-format=json-render-diagnostics"]
-    try:
-        p = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, check=False)
-    except FileNotFoundError:
-        pytest.fail("cargo is not installed: cannot build the morphwing_wing deploy example")
-    assert p.returncode == 0, f"cargo build failed:\n{p.stderr[-4000:]}"
-    exe = None
-    for line in p.stdout.splitlines():
-        try:
-            m = json.loads(line)
-        except json.JSONDecodeError:
-            continue
-        if m.get("reason") == "compiler-artifact" and m.get("target", {}).get("name") == "deploy" and m.get("executable"):
-            exe = m["executable"]
-    if not exe:
-        pytest.fail("cargo did not report the deploy example's executable")
-    return pathlib.Path(exe)
+    from conftest import built
+
+    return built("morphwing_wing", example="deploy")
 
 
 def deploy(bin_path, *args, check=True):

@@ -33,7 +33,7 @@ enum Command {
     #[command(subcommand)]
     Sim(SimCommand),
     /// Record topics to a rosbag2-compatible MCAP bag, with the live loads monitor.
-    Record(morphwing_recorder::RecordArgs),
+    Record(Box<morphwing_recorder::RecordArgs>),
     /// Play bags into ROS 2 with their original timing.
     Play(morphwing_player::PlayArgs),
     /// Show what a bag holds, like `ros2 bag info`.
@@ -67,7 +67,7 @@ enum NodeCommand {
     /// The MAVLink bridge: vehicle telemetry into ROS 2, link health, wing deploy command.
     MavlinkBridge(morphwing_mavlink_bridge::BridgeArgs),
     /// The recorder (as `morphwing record`).
-    Recorder(morphwing_recorder::RecordArgs),
+    Recorder(Box<morphwing_recorder::RecordArgs>),
 }
 
 #[derive(Subcommand)]
@@ -109,7 +109,7 @@ fn real_main() -> Result<ExitCode> {
             runtime()?.block_on(morphwing_mavlink_bridge::run(a, ros_args))?;
         }
         Command::Node(NodeCommand::Recorder(a)) | Command::Record(a) => {
-            runtime()?.block_on(morphwing_recorder::run_record(a, ros_args))?;
+            runtime()?.block_on(morphwing_recorder::run_record(*a, ros_args))?;
         }
         Command::Sim(SimCommand::Deploy(a)) => {
             let mut out = std::io::stdout().lock();

@@ -186,6 +186,9 @@ pub async fn supervise(plan: Plan, out: Output) -> std::io::Result<LaunchSummary
         if n == 1 { "" } else { "es" },
         sup.plan.file.display()
     ));
+    if n == 0 {
+        sup.out.launch("nothing to start: every node is disabled");
+    }
     loop {
         sup.start_ready();
         if sup.nodes.iter().all(|x| matches!(x.st, St::Done)) {
@@ -310,6 +313,7 @@ impl Sup {
             }
         };
         let pid = child.id().unwrap_or(0);
+        tracing::debug!(node = %p.name, pid, argv = ?p.argv, env = ?p.environment, "spawned");
         let rt = &mut self.nodes[idx];
         rt.next_inst += 1;
         let inst = rt.next_inst;
@@ -482,7 +486,14 @@ impl Sup {
     fn send(&mut self, idx: usize, sig: i32) {
         if let St::Running(i) = &mut self.nodes[idx].st {
             i.signals.push(sig);
-            sys::signal_group(i.pid, sig);
+            let delivered = sys::signal_group(i.pid, sig);
+            tracing::debug!(
+                node = %self.plan.processes[idx].name,
+                pgid = i.pid,
+                signal = %sys::signal_name(sig),
+                delivered,
+                "signal sent to the process group"
+            );
         }
     }
 
@@ -634,6 +645,7 @@ impl Sup {
         };
         let ran = started.elapsed();
         self.nodes[idx].ran += ran;
+        tracing::debug!(node = %self.plan.processes[idx].name, inst, ?status, "exited");
         // Processes it left in its group go with it.
         if sys::signal_group(pid, 0) {
             sys::signal_group(pid, libc::SIGKILL);

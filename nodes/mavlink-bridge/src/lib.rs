@@ -40,6 +40,7 @@
 pub mod config;
 pub mod publish;
 
+use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -50,7 +51,7 @@ use morphwing_mavlink::wing::{CommandAck, CommandError, accepted, result_name};
 use morphwing_msgs::msg::VehicleState;
 use morphwing_msgs::std_msgs::msg::Header;
 use morphwing_msgs::std_srvs::srv::{Trigger, Trigger_Response};
-use morphwing_ros::{RosArgs, RosNode};
+use morphwing_ros::{ParamValue, RosArgs, RosNode};
 use tokio::sync::{mpsc, oneshot};
 use tracing::{error, info, warn};
 
@@ -259,6 +260,7 @@ pub async fn run_with(
     opts: RunOptions,
 ) -> Result<(), BridgeError> {
     let spec = config::node_spec(&args)?;
+    let param_names: Vec<String> = spec.params.iter().map(|p| p.name.clone()).collect();
     let mut node = match opts.domain {
         Some(d) => RosNode::with_domain(spec, &ros_args, d)?,
         None => RosNode::new(spec, &ros_args)?,
@@ -324,6 +326,13 @@ pub async fn run_with(
     }
 
     let mut restart_at: Option<tokio::time::Instant> = None;
+    let snapshot = |node: &RosNode| -> BTreeMap<String, ParamValue> {
+        param_names
+            .iter()
+            .filter_map(|n| node.param(n).map(|v| (n.clone(), v)))
+            .collect()
+    };
+    let mut applied = snapshot(&node);
     loop {
         let restart_sleep = async {
             match restart_at {
@@ -344,6 +353,11 @@ pub async fn run_with(
                 });
             }
             Some(c) = changes.recv() => {
+                // ros2-client reports every declared parameter once at start, and a set to the
+                // same value is no change: only a new value counts.
+                if applied.get(&c.name) == Some(&c.value) {
+                    continue;
+                }
                 if config::START_ONLY.contains(&c.name.as_str()) {
                     warn!("parameter {} is read at start only: restart the node to apply {}", c.name, c.value);
                 } else {
@@ -352,12 +366,22 @@ pub async fn run_with(
             }
             _ = restart_sleep => {
                 restart_at = None;
+                let now_params = snapshot(&node);
+                let changed: Vec<&str> = now_params
+                    .iter()
+                    .filter(|(k, v)| applied.get(*k) != Some(*v) && !config::START_ONLY.contains(&k.as_str()))
+                    .map(|(k, _)| k.as_str())
+                    .collect();
+                if changed.is_empty() {
+                    continue;
+                }
                 let new = match Settings::from_params(&|n: &str| node.param(n)) {
                     Ok(s) => s.core,
                     Err(e) => { error!("new parameters not applied: {e}; the link keeps running as before"); continue; }
                 };
                 let old = core.cfg.clone();
-                info!("parameters changed: restarting the MAVLink link with {}", describe(&new));
+                info!("parameters {} changed: restarting the MAVLink link with {}", changed.join(", "), describe(&new));
+                applied = now_params;
                 drop(core);
                 core = match start_core(new, Arc::clone(&pubs), &fqn).await {
                     Ok(c) => c,

@@ -32,6 +32,9 @@ pub struct TopicCounters {
     pub written: AtomicU64,
     /// Messages dropped because the writer queue was full.
     pub dropped: AtomicU64,
+    /// Messages not recorded because `use_sim_time` is on and no `/clock` arrived yet (as
+    /// rosbag2: "until first /clock message is received, no messages will be written").
+    pub before_clock: AtomicU64,
 }
 
 struct State {
@@ -85,6 +88,10 @@ impl Ingest {
         data: Vec<u8>,
     ) {
         counters.received.fetch_add(1, Ordering::Relaxed);
+        if self.clock.use_sim_time() && !self.clock.sim_time_seen() {
+            counters.before_clock.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
         let mut g = match self.state.lock() {
             Ok(g) => g,
             Err(p) => p.into_inner(),

@@ -758,6 +758,17 @@ fn subscribe(
     stop: &Shutdown,
 ) -> Result<Recorded, RecorderError> {
     let type_name = offer.types[0].clone();
+    let loads = match loads {
+        Some(input) if !same_type(input.type_name(), &type_name) => {
+            tracing::error!(
+                "topic {} is a loads input and must be {}, but its type is {type_name}: recorded, not evaluated",
+                offer.name,
+                input.type_name()
+            );
+            None
+        }
+        other => other,
+    };
     let schema = defs.find(&type_name);
     if schema.is_none() {
         tracing::warn!(
@@ -838,6 +849,11 @@ fn subscribe(
         requested_reliable,
         warned_qos: false,
     })
+}
+
+/// `pkg/msg/T` and `pkg/T` name the same type.
+fn same_type(a: &str, b: &str) -> bool {
+    a == b || a.replace("/msg/", "/") == b.replace("/msg/", "/")
 }
 
 /// The report of a closed bag, written into `out_dir` (the same code as `morphwing report`).

@@ -1,0 +1,217 @@
+"""Playback controls of `morphwing play`, seen from rclpy: the services pause / resume /
+play_next / set_rate / seek, --loop re-sending latched topics, --clock driving a use_sim_time
+node, --topics / --regex / --exclude / --remap, --start-offset / --playback-duration / --delay."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from conftest import require_env, wait_until
+from player_helpers import (Collector, Subscriber, play, qos_yaml, rate_bag, start_play,
+                            string_cdr, write_bag)
+
+T0 = 1_700_000_000_000_000_000
+
+
+def call(node, srv_type, name, request, timeout=10.0):
+    cli = node.create_client(srv_type, name)
+    assert cli.wait_for_service(timeout_sec=timeout), f"service {name} not available"
+    fut = cli.call_async(request)
+    end = time.monotonic() + timeout
+    while not fut.done() and time.monotonic() < end:
+        time.sleep(0.01)
+    assert fut.done(), f"{name}: no response"
+    return fut.result()
+
+
+def stop(proc, timeout=15):
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except Exception:
+        proc.kill()
+        out, err = proc.communicate()
+    assert "panicked" not in err, err
+    return proc.returncode, err
+
+
+def test_services_pause_resume_play_next_set_rate_seek(morphwing_bin, tmp_path, rclpy_node):
+    from morphwing_msgs.srv import Seek, SetRate
+    from std_srvs.srv import Trigger
+
+    rec = rate_bag(tmp_path / "b", 100, 10.0, topic="/c")  # 1000 messages, 10 ms apart
+    node = rclpy_node("controls_test")
+    col = Collector(node, "/c")
+    proc = start_play(morphwing_bin, tmp_path / "b", "--start-paused", "--wait-for-subscribers", 1)
+    try:
+        def trig(name):
+            return call(node, Trigger, f"/morphwing_player/{name}", Trigger.Request())
+
+        # Paused: nothing is published.
+        time.sleep(1.0)
+        assert len(col) == 0
+        for _ in range(3):
+            r = trig("play_next")
+            assert r.success, r.message
+        wait_until(lambda: len(col) >= 3, 5, "three stepped messages")
+        time.sleep(0.3)
+        assert col.data() == [d for _, d in rec[:3]]
+        # Resume: about 100 messages per second.
+        assert trig("resume").success
+        wait_until(lambda: len(col) >= 60, 5, "messages after resume")
+        r = call(node, SetRate, "/morphwing_player/set_rate", SetRate.Request(rate=0.0))
+        assert not r.success and "rate" in r.message
+        r = call(node, SetRate, "/morphwing_player/set_rate", SetRate.Request(rate=4.0))
+        assert r.success, r.message
+        time.sleep(0.2)
+        n0, t0 = len(col), time.monotonic()
+        time.sleep(0.5)
+        rate = (len(col) - n0) / (time.monotonic() - t0)
+        assert 300 < rate < 500, f"{rate} msg/s at rate 4 (want ~400)"
+        # play_next while playing is refused.
+        assert not trig("play_next").success
+        r = trig("pause")
+        assert r.success, r.message
+        time.sleep(0.2)
+        n1 = len(col)
+        time.sleep(0.5)
+        assert len(col) == n1, "messages after pause"
+        # Seek outside the bag: refused; inside: the next message is the one at that time.
+        from builtin_interfaces.msg import Time
+
+        def at(ns):
+            return Seek.Request(time=Time(sec=ns // 10**9, nanosec=ns % 10**9))
+
+        r = call(node, Seek, "/morphwing_player/seek", at(rec[-1][0] + 10**9))
+        assert not r.success and "outside" in r.message
+        r = call(node, Seek, "/morphwing_player/seek", at(rec[900][0]))
+        assert r.success, r.message
+        assert trig("resume").success
+        wait_until(lambda: len(col) >= n1 + 100, 10, "the rest after the seek")
+        data = col.data()
+        assert data[n1:n1 + 100] == [d for _, d in rec[900:1000]]
+        assert data[:n1] == [d for _, d in rec[:n1]]
+        code, err = stop(proc, timeout=20)
+        assert code == 0, err[-3000:]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_loop_resends_latched_topics_at_every_pass(morphwing_bin, tmp_path, rclpy_node):
+    msgs = [("/state", T0 + 100_000_000, string_cdr("state 0")),
+            ("/state", T0 + 1_000_000_000, string_cdr("state 1"))]
+    msgs += [("/tick", T0 + i * 100_000_000 + 1, string_cdr(f"tick {i}")) for i in range(15)]
+    msgs.sort(key=lambda m: m[1])
+    write_bag(tmp_path / "b", [
+        {"name": "/state", "type": "std_msgs/msg/String",
+         "qos": qos_yaml("reliable", "transient_local", 1)},
+        {"name": "/tick", "type": "std_msgs/msg/String"},
+    ], msgs)
+    node = rclpy_node("loop_test")
+    state = Collector(node, "/state", durability="transient_local")
+    ticks = Collector(node, "/tick")
+    # Play from 0.5 s: "state 0" (0.1 s) lies before the start point, "state 1" inside.
+    proc = start_play(morphwing_bin, tmp_path / "b", "--loop", "--start-offset", 0.5,
+                      "--wait-for-subscribers", 2)
+    try:
+        wait_until(lambda: ticks.data().count(string_cdr("tick 14")) >= 3, 20, "three passes")
+        # A subscriber joining now gets the latched state from the publisher's history.
+        late = Collector(node, "/state", durability="transient_local")
+        wait_until(lambda: len(late) >= 1, 5, "the latched state for a late subscriber")
+        code, err = stop(proc)
+        assert code == 0, err[-3000:]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    s = [d.decode(errors="replace")[8:-1] for d in state.data()]
+    passes = ticks.data().count(string_cdr("tick 14"))
+    # Every pass: the state before the start point first, then the one inside the pass.
+    assert s[:2 * passes] == ["state 0", "state 1"] * passes, s
+    assert late.data()[-1] in (string_cdr("state 0"), string_cdr("state 1"))
+    # The ticks of each pass: 5 .. 14 (0.5 s .. 1.4 s).
+    t = [d.decode(errors="replace")[8:-1] for d in ticks.data()]
+    assert t[:10] == [f"tick {i}" for i in range(5, 15)]
+
+
+def test_clock_drives_a_use_sim_time_node(morphwing_bin, tmp_path, domain_id):
+    require_env()
+    rec = rate_bag(tmp_path / "b", 50, 3.0, topic="/c")
+    sub = Subscriber(tmp_path, [{"name": "/c", "type": "std_msgs/msg/String"}], expect=len(rec),
+                     timeout=30, env=dict(os.environ), use_sim_time=True, clock_samples=True)
+    try:
+        play(morphwing_bin, tmp_path / "b", "--rate", 2, "--wait-for-subscribers", 1,
+             "--clock", "100")
+        res = sub.result()
+    finally:
+        sub.kill()
+    samples = np.array([s for s in res["clock"] if s[1] > 0], dtype=np.float64)
+    assert len(samples) > 50, f"the node's clock never followed /clock ({len(res['clock'])} samples)"
+    sim = samples[:, 1]
+    start, end = rec[0][0], rec[-1][0]
+    # The node's time is the bag's time ...
+    assert sim.min() >= start - 1e6 and sim.max() <= end + 50e6, (sim.min() - start, sim.max() - end)
+    # ... running at the playback rate (2) while playing.
+    playing = (sim > start + 0.2e9) & (sim < end - 0.2e9)
+    slope = np.polyfit(samples[playing, 0], sim[playing], 1)[0]
+    assert abs(slope - 2.0) < 0.1, slope
+    assert np.all(np.diff(sim) >= 0), "sim time went backwards"
+
+
+def _select_run(morphwing_bin, tmp_path, rclpy_node, args, wait_subs, name):
+    node = rclpy_node(f"select_{name}")
+    cols = {t: Collector(node, t) for t in ["/a", "/b", "/uav/c", "/x"]}
+    play(morphwing_bin, tmp_path / "b", "--wait-for-subscribers", wait_subs, *args)
+    time.sleep(0.5)
+    counts = {t: len(c) for t, c in cols.items()}
+    # Gone before the next run, so that its --wait-for-subscribers counts only its own.
+    for c in cols.values():
+        node.destroy_subscription(c.sub)
+    return counts, cols
+
+
+def test_topic_selection_and_remap(morphwing_bin, tmp_path, rclpy_node):
+    msgs = []
+    for i in range(20):
+        for k, t in enumerate(["/a", "/b", "/uav/c"]):
+            msgs.append((t, T0 + i * 20_000_000 + k, string_cdr(f"{t} {i}")))
+    write_bag(tmp_path / "b", [{"name": t, "type": "std_msgs/msg/String"}
+                               for t in ["/a", "/b", "/uav/c"]], msgs)
+    n, _ = _select_run(morphwing_bin, tmp_path, rclpy_node, ["--topics", "/a"], 1, "topics")
+    assert n == {"/a": 20, "/b": 0, "/uav/c": 0, "/x": 0}
+    n, _ = _select_run(morphwing_bin, tmp_path, rclpy_node, ["--regex", "/uav/.*"], 1, "regex")
+    assert n == {"/a": 0, "/b": 0, "/uav/c": 20, "/x": 0}
+    n, _ = _select_run(morphwing_bin, tmp_path, rclpy_node, ["--exclude", "/b"], 2, "exclude")
+    assert n == {"/a": 20, "/b": 0, "/uav/c": 20, "/x": 0}
+    n, cols = _select_run(morphwing_bin, tmp_path, rclpy_node,
+                          ["--topics", "/a", "/b", "--remap", "/a:=/x"], 2, "remap")
+    assert n == {"/a": 0, "/b": 20, "/uav/c": 0, "/x": 20}
+    assert cols["/x"].data() == [string_cdr(f"/a {i}") for i in range(20)]
+    r = play(morphwing_bin, tmp_path / "b", "--regex", "(", check=False)
+    assert r.returncode != 0 and "--regex" in r.stderr
+    r = play(morphwing_bin, tmp_path / "b", "--topics", "/nothing", check=False)
+    assert r.returncode != 0 and "no topic" in r.stderr
+
+
+def test_start_offset_playback_duration_delay(morphwing_bin, tmp_path, rclpy_node):
+    rec = rate_bag(tmp_path / "b", 100, 2.0, topic="/c")
+    node = rclpy_node("offset_test")
+    col = Collector(node, "/c")
+    t0 = time.monotonic()
+    play(morphwing_bin, tmp_path / "b", "--start-offset", 0.5, "--playback-duration", 0.5,
+         "--delay", 1.0, "--wait-for-subscribers", 1)
+    time.sleep(0.3)
+    # 0.5 s .. 1.0 s inclusive: messages 50 .. 100.
+    assert col.data() == [d for _, d in rec[50:101]]
+    first = col.times()[0]
+    assert first - t0 >= 1.0, "played before --delay had passed"
+    span = col.times()[-1] - first
+    assert 0.45 < span < 0.6, span

@@ -1,0 +1,81 @@
+"""Replay timing seen by an rclpy subscriber in another process: at 1 kHz the inter-message
+intervals are within 1 ms of the recorded ones at p99 (issue 6), and at --rate 10 the player
+keeps up (every message, ~1/10 of the time).
+
+The intervals are measured with the subscriber's DDS reception time (rmw `received_timestamp`,
+set by Fast DDS when the sample arrives), so the Python executor's own scheduling is not
+counted against the player; the callback times are printed for comparison."""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+
+import numpy as np
+
+from conftest import require_env
+from player_helpers import Subscriber, play, rate_bag
+
+
+def intervals(res, key=2):
+    msgs = sorted(res["messages"], key=lambda m: m[key])
+    return [m[1] for m in msgs], np.diff(np.array([m[key] for m in msgs], dtype=np.int64))
+
+
+def test_1khz_intervals_within_1ms_at_p99(morphwing_bin, tmp_path, domain_id):
+    require_env()
+    rnd = random.Random(6)
+    n = 4000
+    # Recorded intervals are not exactly 1 ms in a real bag: jitter the log times by +-0.2 ms.
+    jitter = [rnd.randint(-200_000, 200_000) for _ in range(n)]
+    rec = rate_bag(tmp_path / "khz", 1000, n / 1000, jitter=jitter)
+    sub = Subscriber(tmp_path, [{"name": "/rate/chatter", "type": "std_msgs/msg/String",
+                                 "depth": 10000}], expect=n, timeout=60, env=dict(os.environ))
+    stats = tmp_path / "stats.json"
+    try:
+        play(morphwing_bin, tmp_path / "khz", "--wait-for-subscribers", 1, "--stats", stats)
+        res = sub.result()
+    finally:
+        sub.kill()
+    got, dt_dds = intervals(res, key=2)
+    want = [d.hex() for _, d in rec]
+    assert got == want, f"received {len(got)} of {n} messages, or out of order"
+    dt_rec = np.diff(np.array([t for t, _ in rec], dtype=np.int64))
+    err = np.abs(dt_dds - dt_rec) / 1e9
+    _, dt_cb = intervals(res, key=4)
+    err_cb = np.abs(dt_cb - dt_rec) / 1e9
+    p50, p99, mx = np.percentile(err, 50), np.percentile(err, 99), err.max()
+    ratio = (dt_dds.sum()) / dt_rec.sum()
+    s = json.loads(stats.read_text())
+    print(f"1 kHz: |interval error| at DDS reception p50 {p50*1e6:.0f} us p99 {p99*1e6:.0f} us "
+          f"max {mx*1e6:.0f} us; in the Python callback p50 {np.percentile(err_cb, 50)*1e6:.0f} us "
+          f"p99 {np.percentile(err_cb, 99)*1e6:.0f} us; total duration ratio {ratio:.6f}; "
+          f"player lateness p99 {s['lateness_p99_s']*1e6:.0f} us")
+    assert p99 < 1e-3, f"p99 interval error {p99*1e3:.3f} ms"
+    # No drift: the whole stream takes the recorded time.
+    assert abs(ratio - 1.0) < 1e-3, ratio
+
+
+def test_rate_10_keeps_up(morphwing_bin, tmp_path, domain_id):
+    require_env()
+    n = 5000
+    rec = rate_bag(tmp_path / "khz", 1000, n / 1000)
+    sub = Subscriber(tmp_path, [{"name": "/rate/chatter", "type": "std_msgs/msg/String",
+                                 "depth": 10000}], expect=n, timeout=60, env=dict(os.environ))
+    stats = tmp_path / "stats.json"
+    try:
+        play(morphwing_bin, tmp_path / "khz", "--rate", 10, "--wait-for-subscribers", 1,
+             "--stats", stats)
+        res = sub.result()
+    finally:
+        sub.kill()
+    got, dt = intervals(res, key=2)
+    assert got == [d.hex() for _, d in rec], f"received {len(got)} of {n} messages"
+    total = dt.sum() / 1e9
+    want = (rec[-1][0] - rec[0][0]) / 1e9 / 10
+    s = json.loads(stats.read_text())
+    print(f"rate 10 (10 kHz): {n} messages in {total:.3f} s (recorded/10: {want:.3f} s); player "
+          f"lateness p99 {s['lateness_p99_s']*1e6:.0f} us, max {s['lateness_max_s']*1e6:.0f} us")
+    assert abs(total - want) / want < 0.05, (total, want)
+    assert s["total"] == n and s["publish_errors"] == 0
