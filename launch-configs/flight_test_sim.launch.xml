@@ -18,20 +18,23 @@
   <arg name="linger_s" default="3.0" description="Simulated seconds uav-sim keeps streaming after the landing."/>
   <arg name="sim_url" default="udpout:127.0.0.1:14550" description="uav-sim's link."/>
   <arg name="bridge_url" default="udpin:127.0.0.1:14550" description="The bridge's vehicle link."/>
+  <arg name="imu_rate_hz" default="50" description="Rate the bridge requests of ATTITUDE, SCALED_IMU and HIGHRES_IMU (the bridge's default)."/>
   <arg name="units" default="5" description="Units of the morphing segment (paper Fig. 5)."/>
   <arg name="model" default="coupled" description="Wing deployment model (paper-chain, nonlinear, coupled)."/>
+  <arg name="compression" default="none" description="Chunk compression of the bag (none, as rosbag2's MCAP default; zstd for a smaller bag)."/>
+  <arg name="compression_level" default="1" description="zstd level of the bag's chunks (-7..22)."/>
   <arg name="bags_dir" default="bags" description="Directory the bag is written under."/>
   <arg name="stamp" default="$(eval 'time.strftime(&quot;%Y_%m_%d-%H_%M_%S&quot;)' time)" description="Time stamp in the bag's name (local time, as rosbag2)."/>
   <arg name="bag" default="$(var bags_dir)/flight_test_sim_$(var stamp)" description="The bag directory (the report goes to bag/report)."/>
 
   <executable name="recorder" output="screen" on_exit="shutdown" sigterm_timeout="60.0" sigkill_timeout="5.0"
-    cmd="morphwing node recorder -o $(var bag) --ros-args -r __node:=recorder"/>
+    cmd="morphwing node recorder -o $(var bag) --compression $(var compression) --compression-level $(var compression_level) --ros-args -r __node:=recorder"/>
 
   <executable name="wing_deploy_sim" output="screen"
     cmd="morphwing node wing-deploy-sim --units $(var units) --model $(var model) --ros-args -r __node:=wing_deploy_sim -p realtime_factor:=$(var speedup)"/>
 
   <executable name="mavlink_bridge" output="screen" respawn="true" respawn_delay="1.0" respawn_max_retries="3"
-    cmd="morphwing node mavlink-bridge --url $(var bridge_url) --ros-args -r __node:=mavlink_bridge"/>
+    cmd="morphwing node mavlink-bridge --url $(var bridge_url) --rate ATTITUDE=$(var imu_rate_hz) --rate SCALED_IMU=$(var imu_rate_hz) --rate HIGHRES_IMU=$(var imu_rate_hz) --ros-args -r __node:=mavlink_bridge"/>
 
   <executable name="uav_sim" output="screen" on_exit="shutdown"
     cmd="morphwing node uav-sim --url $(var sim_url) --profile $(var profile) --seed $(var seed) --speedup $(var speedup) --exit-after-landing --linger $(var linger_s)"/>

@@ -36,12 +36,23 @@ variables:
   bridge_url:
     default: udpin:127.0.0.1:14550
     description: The bridge's vehicle link (loopback; the live configuration listens on 0.0.0.0).
+  imu_rate_hz:
+    default: "50"
+    description: >-
+      Rate the bridge requests of ATTITUDE, SCALED_IMU and HIGHRES_IMU (the bridge's own
+      default, 50 Hz: a 20 ms spacing resolves the load peaks; a telemetry radio may carry less).
   units:
     default: "5"
     description: Units of the morphing segment (paper Fig. 5, five units).
   model:
     default: coupled
     description: Wing deployment model (paper-chain, nonlinear, coupled).
+  compression:
+    default: none
+    description: Chunk compression of the bag (none, as rosbag2's MCAP default; zstd for a smaller bag).
+  compression_level:
+    default: "1"
+    description: zstd level of the bag's chunks (-7..22; 1 is the writer's default, as mcap's).
   bags_dir:
     default: bags
     description: Directory the bag is written under (relative to the working directory).
@@ -56,7 +67,7 @@ nodes:
   - name: recorder
     description: Records every topic, runs the live loads monitor, writes the report when stopped.
     node: recorder
-    args: [-o, "${bag}"]
+    args: [-o, "${bag}", --compression, "${compression}", --compression-level, "${compression_level}"]
     ready_when: {log: "recording to "}
     # Its end (a full disk, a crash) ends the flight test: nothing would be recorded.
     on_exit: shutdown
@@ -76,7 +87,7 @@ nodes:
   - name: mavlink_bridge
     description: Vehicle telemetry into ROS 2 under /uav, link health, the release as /wing/release.
     node: mavlink-bridge
-    args: [--url, "${bridge_url}"]
+    args: [--url, "${bridge_url}", --rate, "ATTITUDE=${imu_rate_hz}", --rate, "SCALED_IMU=${imu_rate_hz}", --rate, "HIGHRES_IMU=${imu_rate_hz}"]
     depends_on: [wing_deploy_sim]
     ready_when: {log: "topics under"}
     respawn: {policy: on-failure, max_restarts: 3, delay_s: 1.0}

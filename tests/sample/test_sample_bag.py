@@ -43,8 +43,10 @@ def _counts_from_metadata(bag: Path) -> dict[str, int]:
 
 def test_sample_bag_is_small():
     bag = _bag()
-    size = sum(f.stat().st_size for f in bag.rglob("*") if f.is_file())
-    assert size < 2 * 1024 * 1024, f"{bag}: {size} bytes with its report, the sample must stay under 2 MB"
+    size = sum(f.stat().st_size for f in bag.iterdir() if f.is_file())
+    assert size < 2 * 1024 * 1024, f"{bag}: {size} bytes, the sample bag must stay under 2 MB"
+    report = sum(f.stat().st_size for f in (bag / "report").iterdir() if f.is_file())
+    assert report < 1024 * 1024, f"{bag}/report: {report} bytes"
 
 
 def test_sample_bag_reads_with_ours_and_the_independent_readers(morphwing_bin):

@@ -29,6 +29,9 @@ pub const GUSTS_PROFILE_YAML: &str = include_str!("../profiles/gusts.yaml");
 /// The profile shipped as `profiles/commanded.yaml`: the default flight with the release on
 /// command (the vehicle loiters at the release step until MAV_CMD_DO_GRIPPER).
 pub const COMMANDED_PROFILE_YAML: &str = include_str!("../profiles/commanded.yaml");
+/// The profile shipped as `profiles/short.yaml`: the release, +2.5 g and -1 g of the default
+/// flight without the route and with a straight-in landing (about 78 s; the sample bag's flight).
+pub const SHORT_PROFILE_YAML: &str = include_str!("../profiles/short.yaml");
 
 /// A profile that could not be read, parsed or validated.
 #[derive(Debug, thiserror::Error)]
@@ -1018,7 +1021,7 @@ impl Profile {
         Self::from_yaml_str(&text, &file)
     }
 
-    /// A shipped profile by name: `default`, `exceedance`, `gusts` or `commanded` (None for
+    /// A shipped profile by name: `default`, `exceedance`, `gusts`, `commanded` or `short` (None for
     /// other names).
     pub fn builtin(name: &str) -> Option<Result<Profile, ProfileError>> {
         let (text, file) = match name {
@@ -1026,13 +1029,14 @@ impl Profile {
             "exceedance" => (EXCEEDANCE_PROFILE_YAML, "profiles/exceedance.yaml"),
             "gusts" => (GUSTS_PROFILE_YAML, "profiles/gusts.yaml"),
             "commanded" => (COMMANDED_PROFILE_YAML, "profiles/commanded.yaml"),
+            "short" => (SHORT_PROFILE_YAML, "profiles/short.yaml"),
             _ => return None,
         };
         Some(Self::from_yaml_str(text, file))
     }
 
     /// A shipped profile if `name_or_path` names one (`default`, `exceedance`, `gusts`,
-    /// `commanded`),
+    /// `commanded`, `short`),
     /// otherwise the profile file at that path.
     pub fn named(name_or_path: &str) -> Result<Profile, ProfileError> {
         match Self::builtin(name_or_path) {

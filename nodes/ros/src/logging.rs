@@ -3,6 +3,17 @@
 
 use crate::args::RosArgs;
 
+/// Log directives for the DDS libraries (RUST_LOG overrides them):
+/// - RustDDS and ros2-client at warn;
+/// - RustDDS's discovery database off: ros2-client's spinner always reads `/clock` as
+///   `builtin_interfaces/Time` (its quirk, ../shared/reference/ros2-interop.md), our plumbing
+///   reads it as the right `rosgraph_msgs/Clock`, and RustDDS logs the two types of one topic in
+///   one participant as an ERROR "Inconsistent topic update" at every start; harmless;
+/// - ros2-client's ROS_DISTRO check at error: we run without a ROS install, where ROS_DISTRO is
+///   unset, and it would warn at every start.
+pub const QUIET_LIBRARIES: &str =
+    "rustdds=warn,rustdds::discovery::discovery_db=off,ros2_client=warn,ros2_client::distributions=error";
+
 /// Initializes the global tracing subscriber. `default_level` applies when neither
 /// `--ros-args --log-level` nor `RUST_LOG` says otherwise. Safe to call twice (the second call
 /// does nothing).
@@ -19,9 +30,9 @@ pub fn init(ros_args: Option<&RosArgs>, default_level: &str) {
             })
     });
     let filter = match (ros_level, std::env::var("RUST_LOG")) {
-        (Some(l), _) => EnvFilter::new(format!("{l},rustdds=warn,ros2_client=warn")),
+        (Some(l), _) => EnvFilter::new(format!("{l},{QUIET_LIBRARIES}")),
         (None, Ok(env)) if !env.is_empty() => EnvFilter::new(env),
-        _ => EnvFilter::new(format!("{default_level},rustdds=warn,ros2_client=warn")),
+        _ => EnvFilter::new(format!("{default_level},{QUIET_LIBRARIES}")),
     };
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)

@@ -63,8 +63,8 @@ pub struct Args {
     /// udpbcast:HOST:PORT, tcpin:HOST:PORT, tcpout:HOST:PORT, serial:PORT:BAUD.
     #[arg(long, value_name = "ADDRESS", required_unless_present = "batch_tlog")]
     pub url: Option<String>,
-    /// Flight profile: a YAML file, or a shipped one: default, exceedance, gusts, commanded
-    /// (the release waits for MAV_CMD_DO_GRIPPER).
+    /// Flight profile: a YAML file, or a shipped one: default, exceedance, gusts, commanded (the
+    /// release waits for MAV_CMD_DO_GRIPPER), short (no route, about 78 s).
     #[arg(long, value_name = "FILE", default_value = "default")]
     pub profile: String,
     /// Seed of the sensor noise (the flight is deterministic for a seed).
