@@ -185,10 +185,13 @@ def test_metadata_yaml_and_rosbag2_record(recording):
     assert md["duration"]["nanoseconds"] == max(lts) - min(lts)
     assert md["files"][0]["message_count"] == len(msgs)
     topics = {t["topic_metadata"]["name"]: t["topic_metadata"] for t in md["topics_with_message_count"]}
-    imu_qos = yaml.safe_load(topics["/uav/imu/data"]["offered_qos_profiles"])
+    # Version 9 (Jazzy) writes offered_qos_profiles in metadata.yaml as a YAML list (string
+    # enums); only the MCAP channel metadata (below) keeps it as a serialized YAML string.
+    imu_qos = topics["/uav/imu/data"]["offered_qos_profiles"]
+    assert isinstance(imu_qos, list), imu_qos
     assert len(imu_qos) == 1 and imu_qos[0]["reliability"] == "best_effort"
     assert imu_qos[0]["history"] == "unknown" and imu_qos[0]["durability"] == "volatile"
-    lock_qos = yaml.safe_load(topics["/wing/lock_status"]["offered_qos_profiles"])
+    lock_qos = topics["/wing/lock_status"]["offered_qos_profiles"]
     assert lock_qos[0]["durability"] == "transient_local" and lock_qos[0]["reliability"] == "reliable"
     # Fast DDS announces the REP-2011 type hash; it equals the one in the Jazzy wheel's .json.
     from rec_helpers import msg_file
@@ -230,7 +233,9 @@ def test_live_loads_equal_the_report_and_were_published(recording):
     closed = [e for e in live if not e["in_progress"]]
     report = json.loads((bag / "report" / "report.json").read_text())
     kinds = {1: "WARNING", 2: "LIMIT_EXCEEDED", 3: "ULTIMATE_EXCEEDED", 4: "CRITICAL"}
-    assert len(closed) == len(report["events"]) >= 3
+    # The profile gives two episodes: the +2.8 g pull-up is beyond the +2.25 g warning level and
+    # the +2.5 g limit; the push-over to -0.5 g stays within the -0.9 g warning level.
+    assert len(closed) == len(report["events"]) == 2, (closed, report["events"])
     t0 = report["t0_ns"]
     ns = lambda t: t["sec"] * 10**9 + t["nanosec"]  # noqa: E731
     closed.sort(key=lambda e: (ns(e["start"]), e["kind"]))

@@ -41,7 +41,7 @@ pub use error::{Error, Origin, Result};
 pub use filter::{Filter, FilterSpec};
 pub use limits::{
     Aircraft, FsiReference, Limits, LoadFactorLimits, MarginKind, Margins, Materials,
-    MonitorSettings, ReportSettings, Status,
+    MonitorSettings, ReportSettings, Status, THRESHOLD_TOLERANCE, beyond, effective_threshold,
 };
 pub use monitor::{Evaluation, Event, EventKind, LoadMonitor, LoadSample, WingState};
 pub use plot::{time_plot_svg, vn_plot_svg};

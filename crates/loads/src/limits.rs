@@ -630,15 +630,16 @@ impl Limits {
         }
     }
 
-    /// Status of load factor `n_z` \[g\]. "Beyond" is strict: `n_z` equal to a threshold is within.
+    /// Status of load factor `n_z` \[g\]. "Beyond" is strict and allows for the float32
+    /// rounding of the telemetry ([`beyond`]): `n_z` equal to a threshold is within.
     #[must_use]
     pub fn status(&self, n_z: f64) -> Status {
-        if n_z > self.ultimate_positive_g() || n_z < self.ultimate_negative_g() {
+        let lf = &self.load_factor;
+        if beyond(n_z, self.ultimate_positive_g()) || beyond(n_z, self.ultimate_negative_g()) {
             Status::UltimateExceeded
-        } else if n_z > self.load_factor.limit_positive_g || n_z < self.load_factor.limit_negative_g
-        {
+        } else if beyond(n_z, lf.limit_positive_g) || beyond(n_z, lf.limit_negative_g) {
             Status::LimitExceeded
-        } else if n_z > self.warning_positive_g() || n_z < self.warning_negative_g() {
+        } else if beyond(n_z, self.warning_positive_g()) || beyond(n_z, self.warning_negative_g()) {
             Status::Warning
         } else {
             Status::Ok
@@ -652,6 +653,32 @@ impl Limits {
     pub fn to_yaml(&self) -> std::result::Result<String, serde_yaml::Error> {
         serde_yaml::to_string(self)
     }
+}
+
+/// Relative tolerance of every threshold comparison: 2^-23, the float32 machine epsilon.
+///
+/// MAVLink carries accelerations as float32 (HIGHRES_IMU, SCALED_IMU via the bridge, the ROS
+/// messages made from them), which rounds a value by up to half of that: a manoeuvre flown
+/// exactly to -1 g arrives as -9.806650161743164 m/s^2, i.e. -1.0000000165 g. Without the
+/// tolerance that sample would "exceed" the -1 g limit by 1.6e-8 g. 2^-23 of a threshold is
+/// 0.3 micro-g at 2.5 g, far below any accelerometer's resolution, so nothing measurable is
+/// hidden by it.
+pub const THRESHOLD_TOLERANCE: f64 = f32::EPSILON as f64;
+
+/// The effective value of threshold `threshold_g` \[g\] (signed): moved outwards (away from
+/// 0 g) by [`THRESHOLD_TOLERANCE`] of itself.
+#[must_use]
+pub fn effective_threshold(threshold_g: f64) -> f64 {
+    threshold_g * (1.0 + THRESHOLD_TOLERANCE)
+}
+
+/// Whether `n_z` \[g\] is beyond the signed threshold `threshold_g` \[g\]: above a positive
+/// one, below a negative one (0 g: above), strictly and by more than the float32 rounding of
+/// the telemetry ([`THRESHOLD_TOLERANCE`]).
+#[must_use]
+pub fn beyond(n_z: f64, threshold_g: f64) -> bool {
+    let t = effective_threshold(threshold_g);
+    if threshold_g >= 0.0 { n_z > t } else { n_z < t }
 }
 
 /// 1-based line of the field at dotted `path` (`a.b.c`) in block-style YAML `text`.
@@ -746,7 +773,7 @@ mod tests {
         let l = Limits::paper();
         assert_eq!(l.status(1.0), Status::Ok);
         assert_eq!(l.status(2.25), Status::Ok);
-        assert_eq!(l.status(2.2500001), Status::Warning);
+        assert_eq!(l.status(2.250001), Status::Warning);
         assert_eq!(l.status(2.5), Status::Warning);
         assert_eq!(l.status(2.51), Status::LimitExceeded);
         assert_eq!(l.status(3.75), Status::LimitExceeded);
@@ -756,6 +783,23 @@ mod tests {
         assert_eq!(l.status(-1.0), Status::Warning);
         assert_eq!(l.status(-1.2), Status::LimitExceeded);
         assert_eq!(l.status(-1.6), Status::UltimateExceeded);
+    }
+
+    #[test]
+    fn float32_rounding_of_a_limit_is_not_beyond_it() {
+        let l = Limits::paper();
+        // What float32 telemetry makes of exactly -1 g and +2.5 g (m/s^2 as f32, then / g0).
+        let g0 = crate::G0;
+        let n_neg = f64::from((-g0) as f32) / g0;
+        let n_pos = f64::from((2.5 * g0) as f32) / g0;
+        let n_warn = f64::from((2.25 * g0) as f32) / g0;
+        assert!(n_neg < -1.0, "{n_neg}");
+        assert_eq!(l.status(n_neg), Status::Warning);
+        assert_eq!(l.status(n_pos), Status::Warning);
+        assert_eq!(l.status(n_warn), Status::Ok);
+        assert!(!beyond(n_neg, -1.0) && beyond(-1.000001, -1.0));
+        assert!(!beyond(2.5, 2.5) && beyond(2.500001, 2.5));
+        assert!(beyond(1e-9, 0.0) && !beyond(0.0, 0.0));
     }
 
     #[test]

@@ -3,7 +3,8 @@
 //!
 //! Episodes. For each side (positive, negative) and each threshold (warning fraction x limit,
 //! limit, ultimate) an episode is a run of consecutive samples whose (filtered) `n_z` is beyond
-//! the threshold (strictly). The thresholds nest: a pull to +3 g gives a WARNING episode (from
+//! the threshold (strictly, and by more than the float32 rounding of the telemetry:
+//! [`crate::limits::THRESHOLD_TOLERANCE`]). The thresholds nest: a pull to +3 g gives a WARNING episode (from
 //! the first sample above +2.25 g to the first back at or below it) and, inside it, a
 //! LIMIT_EXCEEDED episode (above +2.5 g). Each episode has:
 //! - `start_s`: its first sample beyond the threshold;
@@ -28,7 +29,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::filter::{Filter, FilterSpec};
-use crate::limits::{Limits, MarginKind, Status};
+use crate::limits::{Limits, MarginKind, Status, effective_threshold};
 
 /// One load-factor sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -496,7 +497,8 @@ impl LoadMonitor {
         let mut closes = Vec::new();
         let mut opens = Vec::new();
         for tr in &mut self.trackers {
-            let th = tr.threshold;
+            // Allowing for the float32 rounding of the telemetry (see `THRESHOLD_TOLERANCE`).
+            let th = effective_threshold(tr.threshold);
             let (beyond, back) = if th > 0.0 {
                 (n > th, n <= th - h)
             } else {
@@ -515,7 +517,7 @@ impl LoadMonitor {
             );
         }
         let unlocked_released = self.wing.is_some_and(|w| w.released && !w.all_locked);
-        let carry = self.critical.threshold;
+        let carry = effective_threshold(self.critical.threshold);
         self.critical.step(
             s.t_s,
             n,

@@ -709,7 +709,8 @@ impl LoadReport {
         );
         let _ = writeln!(
             md,
-            "- Thresholds are strict (n_z equal to a limit is within it); episodes run from the \
+            "- Thresholds are strict (n_z equal to a limit is within it, allowing for the float32 \
+             rounding of the telemetry: 2^-23 of the threshold); episodes run from the \
              first sample beyond to the first sample back within; CRITICAL = |n_z| > {} g while \
              released and not every unit locked.",
             l.monitor.carries_load_threshold_g

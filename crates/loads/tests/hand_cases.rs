@@ -506,3 +506,28 @@ fn report_counts_and_extremes_by_hand() {
     assert_eq!(sum.samples_outside_envelope, 4);
     assert_eq!(sum.samples_with_airspeed, 12);
 }
+
+#[test]
+fn limits_flown_exactly_through_float32_telemetry_are_not_exceeded() {
+    // Accelerations reach the monitor through float32 (MAVLink HIGHRES_IMU): exactly +2.5 g and
+    // -1 g arrive as 2.49999994 g and -1.0000000165 g. Touching a limit is not exceeding it.
+    let g0 = morphwing_loads::G0;
+    let f32_g = |n: f64| f64::from((n * g0) as f32) / g0;
+    let ns: Vec<f64> = [1.0, 2.0, 2.5, 2.5, 1.0, -0.5, -1.0, -1.0, 0.0, 1.0]
+        .iter()
+        .map(|&n| f32_g(n))
+        .collect();
+    assert!(ns[6] < -1.0, "{}", ns[6]);
+    let mut m = LoadMonitor::new(Limits::paper());
+    let evs = run(&mut m, &ns);
+    assert!(evs.iter().all(|e| e.kind == EventKind::Warning), "{evs:?}");
+    // Both warning episodes, opened and closed.
+    assert_eq!(evs.len(), 4, "{evs:?}");
+    // A sample a micro-g beyond the limit is an exceedance.
+    let mut m = LoadMonitor::new(Limits::paper());
+    let evs = run(&mut m, &[1.0, -1.000001, 1.0]);
+    assert!(
+        evs.iter().any(|e| e.kind == EventKind::LimitExceeded),
+        "{evs:?}"
+    );
+}
