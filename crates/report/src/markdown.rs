@@ -12,9 +12,20 @@ fn f(v: Option<f64>, d: usize) -> String {
         .map_or_else(|| "n/a".to_string(), |v| format!("{v:.d$}"))
 }
 
+/// Signed, `d` decimals; a value that rounds to zero is written `0.000` (no "-0.000" for a
+/// margin of -1.6e-8 at a load factor flown exactly to the limit).
 fn fs(v: Option<f64>, d: usize) -> String {
-    v.filter(|v| v.is_finite())
-        .map_or_else(|| "n/a".to_string(), |v| format!("{v:+.d$}"))
+    v.filter(|v| v.is_finite()).map_or_else(
+        || "n/a".to_string(),
+        |v| {
+            let t = format!("{v:+.d$}");
+            if t[1..].chars().all(|c| c == '0' || c == '.') {
+                t[1..].to_string()
+            } else {
+                t
+            }
+        },
+    )
 }
 
 fn pct(v: f64) -> String {
@@ -38,7 +49,7 @@ fn title(r: &FlightReport) -> String {
 /// The margin of one kind (`load`, `skeleton`, `skin`) and its time.
 fn margin(r: &FlightReport, kind: &str) -> String {
     match r.loads.min_margins.get(kind) {
-        Some(m) => format!("{:+.3} at {:.3} s", m.value, m.t_s),
+        Some(m) => format!("{} at {:.3} s", fs(Some(m.value), 3), m.t_s),
         None => "n/a".into(),
     }
 }
