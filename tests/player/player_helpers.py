@@ -52,6 +52,17 @@ def string_cdr(text: str) -> bytes:
     return serialize_message(String(data=text))
 
 
+def delivered(data: bytes) -> bytes:
+    """What a DDS subscriber's raw take returns for the serialized message `data`: the very same
+    bytes, then zeros up to a multiple of 4. Every RTPS writer (RustDDS like Fast DDS) aligns the
+    DATA submessage to 4 bytes with zeros after the payload, and rmw_fastrtps hands a raw
+    (rclpy raw=True) subscriber the whole payload, alignment included: a 14-byte message published
+    by rclpy itself arrives as 16 bytes at an rclpy raw subscriber (Fast DDS ignores the
+    encapsulation options' padding count too). The recorded bytes must arrive unchanged, followed
+    only by that alignment."""
+    return bytes(data) + b"\0" * (-len(data) % 4)
+
+
 def write_bag(out: pathlib.Path, topics: list[dict], messages: list[tuple], **options) -> dict:
     """Writes a bag with morphwing_bag (bagtool): topics [{name, type, qos}], messages
     [(topic, log_time_ns, data_bytes)]."""

@@ -16,7 +16,7 @@ import subprocess
 import pytest
 
 from conftest import require_env
-from player_helpers import (Subscriber, mcap_message_spans, play, rate_bag, read_mcap,
+from player_helpers import (Subscriber, delivered, mcap_message_spans, play, rate_bag, read_mcap,
                             string_cdr, write_bag)
 
 T0 = 1_700_000_000_000_000_000
@@ -47,7 +47,9 @@ def test_info_never_panics_on_a_bag_cut_at_every_byte(morphwing_bin, tmp_path):
     f = small_bag(tmp_path)
     data = f.read_bytes()
     spans = mcap_message_spans(f)
-    assert len(spans) == 16 and len(data) < 4000
+    # (The bound keeps the every-byte loop short: the rosbag2 metadata record and the summary
+    # make a 16-message file about 5 KB.)
+    assert len(spans) == 16 and len(data) < 6000
     d = tmp_path / "cut"
     d.mkdir()
     bad_counts = []
@@ -133,7 +135,7 @@ def test_truncated_bag_plays_the_exact_messages_before_the_cut(morphwing_bin, tm
     assert r.returncode != 0
     assert f"{f.name}: truncated at byte" in r.stderr, r.stderr[-2000:]
     got = [bytes.fromhex(m[1]) for m in res["messages"]]
-    assert got == [d for _, d in rec[:want]]
+    assert got == [delivered(d) for _, d in rec[:want]]
 
 
 def chunk_offsets(path):
@@ -228,7 +230,7 @@ def test_missing_summary(morphwing_bin, tmp_path, domain_id):
         op = data[pos]
         (ln,) = struct.unpack_from("<Q", data, pos + 1)
         pos += 9 + ln
-        if op == 0x0F or op == 0x07:  # data end
+        if op == 0x0F:  # data end (0x07 is the message index after every chunk)
             break
     f.write_bytes(data[:pos])
     (tmp_path / "b" / "metadata.yaml").unlink()

@@ -12,7 +12,7 @@ import time
 import pytest
 
 from conftest import wait_until
-from player_helpers import Collector, rate_bag
+from player_helpers import Collector, delivered, rate_bag
 
 
 def tmux(*args):
@@ -30,6 +30,11 @@ def test_keys_in_tmux(morphwing_bin, tmp_path, rclpy_node, domain_id):
     script = tmp_path / "run.sh"
     script.write_text(
         "#!/bin/sh\n"
+        # Ctrl-C signals the whole foreground process group, this script too: without a trap a
+        # non-interactive sh (dash) exits on it even when the player handles it and exits 0, and
+        # rc.txt/after.txt would never be written. (A trap with a command, not '', so that the
+        # player does not inherit SIGINT as ignored.)
+        "trap true INT\n"
         f"export ROS_DOMAIN_ID={domain_id}\n"
         f"stty -a > {tmp_path}/before.txt\n"
         f"{morphwing_bin} play {tmp_path / 'b'} --start-paused --wait-for-subscribers 1 "
@@ -50,7 +55,7 @@ def test_keys_in_tmux(morphwing_bin, tmp_path, rclpy_node, domain_id):
         tmux("send-keys", "-t", "play", "Right")
         wait_until(lambda: len(col) >= 2, 5, "two stepped messages")
         time.sleep(0.3)
-        assert col.data() == [d for _, d in rec[:2]]
+        assert col.data() == [delivered(d) for _, d in rec[:2]]
         tmux("send-keys", "-t", "play", "Space")
         wait_until(lambda: len(col) >= 40, 5, "playing after SPACE")
         for _ in range(3):
@@ -62,7 +67,7 @@ def test_keys_in_tmux(morphwing_bin, tmp_path, rclpy_node, domain_id):
         n = len(col)
         time.sleep(0.5)
         assert len(col) == n, "published after the second SPACE"
-        assert col.data() == [d for _, d in rec[:n]]
+        assert col.data() == [delivered(d) for _, d in rec[:n]]
         tmux("send-keys", "-t", "play", "C-c")
         wait_until(lambda: (tmp_path / "after.txt").exists(), 10, "the player to stop on Ctrl-C")
         time.sleep(0.2)

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from conftest import require_env, wait_until
-from player_helpers import (Collector, Subscriber, play, qos_yaml, rate_bag, start_play,
+from player_helpers import (Collector, delivered, Subscriber, play, qos_yaml, rate_bag, start_play,
                             string_cdr, write_bag)
 
 T0 = 1_700_000_000_000_000_000
@@ -63,7 +63,7 @@ def test_services_pause_resume_play_next_set_rate_seek(morphwing_bin, tmp_path, 
             assert r.success, r.message
         wait_until(lambda: len(col) >= 3, 5, "three stepped messages")
         time.sleep(0.3)
-        assert col.data() == [d for _, d in rec[:3]]
+        assert col.data() == [delivered(d) for _, d in rec[:3]]
         # Resume: about 100 messages per second.
         assert trig("resume").success
         wait_until(lambda: len(col) >= 60, 5, "messages after resume")
@@ -97,8 +97,8 @@ def test_services_pause_resume_play_next_set_rate_seek(morphwing_bin, tmp_path, 
         assert trig("resume").success
         wait_until(lambda: len(col) >= n1 + 100, 10, "the rest after the seek")
         data = col.data()
-        assert data[n1:n1 + 100] == [d for _, d in rec[900:1000]]
-        assert data[:n1] == [d for _, d in rec[:n1]]
+        assert data[n1:n1 + 100] == [delivered(d) for _, d in rec[900:1000]]
+        assert data[:n1] == [delivered(d) for _, d in rec[:n1]]
         code, err = stop(proc, timeout=20)
         assert code == 0, err[-3000:]
     finally:
@@ -123,7 +123,7 @@ def test_loop_resends_latched_topics_at_every_pass(morphwing_bin, tmp_path, rclp
     proc = start_play(morphwing_bin, tmp_path / "b", "--loop", "--start-offset", 0.5,
                       "--wait-for-subscribers", 2)
     try:
-        wait_until(lambda: ticks.data().count(string_cdr("tick 14")) >= 3, 20, "three passes")
+        wait_until(lambda: ticks.data().count(delivered(string_cdr("tick 14"))) >= 3, 20, "three passes")
         # A subscriber joining now gets the latched state from the publisher's history.
         late = Collector(node, "/state", durability="transient_local")
         wait_until(lambda: len(late) >= 1, 5, "the latched state for a late subscriber")
@@ -132,13 +132,13 @@ def test_loop_resends_latched_topics_at_every_pass(morphwing_bin, tmp_path, rclp
     finally:
         if proc.poll() is None:
             proc.kill()
-    s = [d.decode(errors="replace")[8:-1] for d in state.data()]
-    passes = ticks.data().count(string_cdr("tick 14"))
+    s = [d[8:].rstrip(b"\0").decode(errors="replace") for d in state.data()]
+    passes = ticks.data().count(delivered(string_cdr("tick 14")))
     # Every pass: the state before the start point first, then the one inside the pass.
     assert s[:2 * passes] == ["state 0", "state 1"] * passes, s
-    assert late.data()[-1] in (string_cdr("state 0"), string_cdr("state 1"))
+    assert late.data()[-1] in (delivered(string_cdr("state 0")), delivered(string_cdr("state 1")))
     # The ticks of each pass: 5 .. 14 (0.5 s .. 1.4 s).
-    t = [d.decode(errors="replace")[8:-1] for d in ticks.data()]
+    t = [d[8:].rstrip(b"\0").decode(errors="replace") for d in ticks.data()]
     assert t[:10] == [f"tick {i}" for i in range(5, 15)]
 
 
@@ -194,7 +194,7 @@ def test_topic_selection_and_remap(morphwing_bin, tmp_path, rclpy_node):
     n, cols = _select_run(morphwing_bin, tmp_path, rclpy_node,
                           ["--topics", "/a", "/b", "--remap", "/a:=/x"], 2, "remap")
     assert n == {"/a": 0, "/b": 20, "/uav/c": 0, "/x": 20}
-    assert cols["/x"].data() == [string_cdr(f"/a {i}") for i in range(20)]
+    assert cols["/x"].data() == [delivered(string_cdr(f"/a {i}")) for i in range(20)]
     r = play(morphwing_bin, tmp_path / "b", "--regex", "(", check=False)
     assert r.returncode != 0 and "--regex" in r.stderr
     r = play(morphwing_bin, tmp_path / "b", "--topics", "/nothing", check=False)
@@ -210,7 +210,7 @@ def test_start_offset_playback_duration_delay(morphwing_bin, tmp_path, rclpy_nod
          "--delay", 1.0, "--wait-for-subscribers", 1)
     time.sleep(0.3)
     # 0.5 s .. 1.0 s inclusive: messages 50 .. 100.
-    assert col.data() == [d for _, d in rec[50:101]]
+    assert col.data() == [delivered(d) for _, d in rec[50:101]]
     first = col.times()[0]
     assert first - t0 >= 1.0, "played before --delay had passed"
     span = col.times()[-1] - first

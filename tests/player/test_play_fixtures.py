@@ -11,7 +11,7 @@ import shutil
 import pytest
 
 from conftest import require_env
-from player_helpers import (FIXTURE_BAGS, Subscriber, build_test_msgs, info_json, play, rate_bag,
+from player_helpers import (FIXTURE_BAGS, Subscriber, delivered, build_test_msgs, info_json, play, rate_bag,
                             read_mcap, sub_topics, write_bag, qos_yaml, string_cdr)
 
 
@@ -25,7 +25,7 @@ def expected_per_topic(bag):
     msgs, _ = read_mcap(bag)
     per = collections.defaultdict(list)
     for topic, _, data in msgs:
-        per[topic].append(data)
+        per[topic].append(delivered(data))
     return per
 
 
@@ -124,5 +124,5 @@ def test_two_bags_are_merged_by_log_time(morphwing_bin, tmp_path, domain_id):
         sub.kill()
     # In the order the subscriber's DDS received them.
     got = [(m[0], bytes.fromhex(m[1])) for m in sorted(res["messages"], key=lambda m: m[2])]
-    want = sorted([(t, "/a", d) for t, d in a] + [(t, "/b", d) for t, d in b])
+    want = sorted([(t, "/a", delivered(d)) for t, d in a] + [(t, "/b", delivered(d)) for t, d in b])
     assert got == [(tp, d) for _, tp, d in want]

@@ -15,7 +15,7 @@ import random
 import numpy as np
 
 from conftest import require_env
-from player_helpers import Subscriber, play, rate_bag
+from player_helpers import Subscriber, delivered, play, rate_bag
 
 
 def intervals(res, key=2):
@@ -39,7 +39,7 @@ def test_1khz_intervals_within_1ms_at_p99(morphwing_bin, tmp_path, domain_id):
     finally:
         sub.kill()
     got, dt_dds = intervals(res, key=2)
-    want = [d.hex() for _, d in rec]
+    want = [delivered(d).hex() for _, d in rec]
     assert got == want, f"received {len(got)} of {n} messages, or out of order"
     dt_rec = np.diff(np.array([t for t, _ in rec], dtype=np.int64))
     err = np.abs(dt_dds - dt_rec) / 1e9
@@ -71,7 +71,7 @@ def test_rate_10_keeps_up(morphwing_bin, tmp_path, domain_id):
     finally:
         sub.kill()
     got, dt = intervals(res, key=2)
-    assert got == [d.hex() for _, d in rec], f"received {len(got)} of {n} messages"
+    assert got == [delivered(d).hex() for _, d in rec], f"received {len(got)} of {n} messages"
     total = dt.sum() / 1e9
     want = (rec[-1][0] - rec[0][0]) / 1e9 / 10
     s = json.loads(stats.read_text())

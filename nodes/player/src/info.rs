@@ -53,7 +53,41 @@ pub fn bag_info(path: &Path) -> Result<BagInfo, PlayerError> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    Ok(BagInfo::from_reader(&r?))
+    let r = r?;
+    let mut info = BagInfo::from_reader(&r);
+    let add = |p: String, info: &mut BagInfo| {
+        if !info.problems.contains(&p) {
+            info.problems.push(p);
+            info.needs_recovery = true;
+        }
+    };
+    for p in crate::source::unterminated_files(&r) {
+        add(p, &mut info);
+    }
+    // An intact summary says nothing about the chunks it indexes: read every one (decompress,
+    // CRC, records), as playback would, so that damage inside the data section is reported too.
+    let bar = scan_progress(path);
+    if let Some(b) = &bar {
+        b.set_message(format!("verifying {}", path.display()));
+    }
+    let mut it = r.messages(&morphwing_bag::reader::MessageFilter::all());
+    let mut n = 0u64;
+    while let Some(m) = it.next() {
+        if let Err(e) = m {
+            add(e.to_string(), &mut info);
+        }
+        n += 1;
+        if let Some(b) = &bar
+            && n.is_multiple_of(4096)
+        {
+            b.set_length(it.bytes_total());
+            b.set_position(it.bytes_read());
+        }
+    }
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    Ok(info)
 }
 
 /// Prints the information of a bag to `out`. A bag with problems (damage, no intact summary, a

@@ -340,15 +340,39 @@ fn open_all(paths: &[PathBuf]) -> Result<Vec<morphwing_bag::BagReader>, PlayerEr
     Ok(out)
 }
 
+/// The tokio tasks that own DDS entities (service servers, the /clock publisher). They are
+/// stopped, and their entities dropped, while the node (and its DDS participant) still lives:
+/// an entity dropped after the participant's event loop has ended cannot unregister itself
+/// ("Cannot remove Writer/Reader ...: TrySendError::Disconnected").
+#[derive(Default)]
+struct Tasks(Vec<tokio::task::JoinHandle<()>>);
+
+impl Tasks {
+    fn spawn(&mut self, f: impl std::future::Future<Output = ()> + Send + 'static) {
+        self.0.push(tokio::spawn(f));
+    }
+
+    /// Aborts every task and waits until each has been dropped.
+    async fn stop(self) {
+        for t in &self.0 {
+            t.abort();
+        }
+        for t in self.0 {
+            let _ = t.await;
+        }
+    }
+}
+
 fn trigger_service(
     node: &mut RosNode,
+    tasks: &mut Tasks,
     name: &str,
     ctrl: std::sync::mpsc::Sender<Control>,
     make: fn(tokio::sync::oneshot::Sender<Result<String, String>>) -> Control,
 ) -> Result<(), PlayerError> {
     let server = Arc::new(node.service::<Trigger>(name)?);
     let name = node.resolve(name)?;
-    tokio::spawn(async move {
+    tasks.spawn(async move {
         let mut reqs = server.receive_request_stream();
         while let Some(r) = reqs.next().await {
             let Ok((id, _)) = r.map_err(|e| warn!("{name}: {e:?}")) else {
@@ -386,6 +410,7 @@ fn trigger_service(
 
 fn start_services(
     node: &mut RosNode,
+    tasks: &mut Tasks,
     ctrl: &std::sync::mpsc::Sender<Control>,
 ) -> Result<(), PlayerError> {
     fn ok_string(
@@ -400,19 +425,19 @@ fn start_services(
         });
         t2
     }
-    trigger_service(node, "~/pause", ctrl.clone(), |tx| {
+    trigger_service(node, tasks, "~/pause", ctrl.clone(), |tx| {
         Control::Pause(Some(ok_string(tx)))
     })?;
-    trigger_service(node, "~/resume", ctrl.clone(), |tx| {
+    trigger_service(node, tasks, "~/resume", ctrl.clone(), |tx| {
         Control::Resume(Some(ok_string(tx)))
     })?;
-    trigger_service(node, "~/play_next", ctrl.clone(), |tx| {
+    trigger_service(node, tasks, "~/play_next", ctrl.clone(), |tx| {
         Control::PlayNext(Some(tx))
     })?;
 
     let set_rate = Arc::new(node.service::<SetRate>("~/set_rate")?);
     let c = ctrl.clone();
-    tokio::spawn(async move {
+    tasks.spawn(async move {
         let mut reqs = set_rate.receive_request_stream();
         while let Some(r) = reqs.next().await {
             let Ok((id, req)) = r.map_err(|e| warn!("set_rate: {e:?}")) else {
@@ -443,7 +468,7 @@ fn start_services(
 
     let seek = Arc::new(node.service::<Seek>("~/seek")?);
     let c = ctrl.clone();
-    tokio::spawn(async move {
+    tasks.spawn(async move {
         let mut reqs = seek.receive_request_stream();
         while let Some(r) = reqs.next().await {
             let Ok((id, req)) = r.map_err(|e| warn!("seek: {e:?}")) else {
@@ -475,10 +500,15 @@ fn start_services(
     Ok(())
 }
 
-fn start_clock(node: &mut RosNode, hz: f64, clock: SharedClock) -> Result<(), PlayerError> {
+fn start_clock(
+    node: &mut RosNode,
+    tasks: &mut Tasks,
+    hz: f64,
+    clock: SharedClock,
+) -> Result<(), PlayerError> {
     let publisher = node.publisher::<Clock>("/clock", &morphwing_ros::qos::clock())?;
     let period = Duration::from_secs_f64(1.0 / hz);
-    tokio::spawn(async move {
+    tasks.spawn(async move {
         let mut tick = tokio::time::interval(period);
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         loop {
@@ -517,7 +547,7 @@ pub struct PlayStats {
     pub lateness_max_s: f64,
     /// Paced messages later than 1 ms.
     pub later_than_1ms: u64,
-    /// Damage met (file, offset).
+    /// Problems (file, offset): damage met while playing, then what opening the bags found.
     pub damage: Vec<String>,
     /// Stopped early (SIGINT).
     pub interrupted: bool,
@@ -561,6 +591,23 @@ pub async fn run_play(args: PlayArgs, ros: RosArgs) -> Result<(), PlayerError> {
     };
     let mut node = RosNode::new(NodeSpec::new("morphwing_player", "/"), &ros)?;
     node.start()?;
+    let mut tasks = Tasks::default();
+    let r = play_on(&args, opts, sel, paths, bags, &mut node, &mut tasks).await;
+    // The DDS entities go before the node and its participant.
+    tasks.stop().await;
+    drop(node);
+    r
+}
+
+async fn play_on(
+    args: &PlayArgs,
+    opts: EngineOptions,
+    sel: TopicSelection,
+    paths: Vec<PathBuf>,
+    bags: Vec<morphwing_bag::BagReader>,
+    node: &mut RosNode,
+    tasks: &mut Tasks,
+) -> Result<(), PlayerError> {
     let set = BagSet::plan(bags, paths.clone(), &sel, &|n| {
         node.resolve(n).map_err(PlayerError::from)
     })?;
@@ -570,7 +617,8 @@ pub async fn run_play(args: PlayArgs, ros: RosArgs) -> Result<(), PlayerError> {
     for f in &set.unreadable {
         warn!("{f}: could not be read; its messages are not played");
     }
-    if set.topics.is_empty() {
+    let damaged = !set.open_problems.is_empty() || !set.unreadable.is_empty();
+    if set.topics.is_empty() && !damaged {
         return Err(PlayerError::Invalid {
             what: "topics".into(),
             problem: format!(
@@ -603,15 +651,20 @@ pub async fn run_play(args: PlayArgs, ros: RosArgs) -> Result<(), PlayerError> {
             }
         );
     }
-    let mut sink = DdsSink::new(&node, &set.topics)?;
+    if set.topics.is_empty() {
+        // Damage left no playable topic (a bag cut before its first channel): nothing is
+        // played, the statistics are written and the damage reported as for any other bag.
+        warn!("the damage left no topic to play");
+    }
+    let mut sink = DdsSink::new(node, &set.topics)?;
     if let Priority::Realtime(p) = opts.priority {
         raise_dds_threads(p + 1);
     }
     let (ctrl_tx, ctrl_rx) = control_channel();
-    start_services(&mut node, &ctrl_tx)?;
+    start_services(node, tasks, &ctrl_tx)?;
     let clock = SharedClock::new(PlayClock::new(set.start as i64, opts.rate, true));
     if let Some(hz) = args.clock {
-        start_clock(&mut node, hz, clock.clone())?;
+        start_clock(node, tasks, hz, clock.clone())?;
         info!("publishing /clock at {hz} Hz");
     }
     let shutdown =
@@ -628,7 +681,7 @@ pub async fn run_play(args: PlayArgs, ros: RosArgs) -> Result<(), PlayerError> {
             let _ = tx.send(Control::Quit);
         });
     }
-    if args.wait_for_subscribers > 0 {
+    if args.wait_for_subscribers > 0 && !set.topics.is_empty() {
         info!(
             "waiting for {} subscription(s) on the played topics",
             args.wait_for_subscribers
@@ -693,7 +746,22 @@ pub async fn run_play(args: PlayArgs, ros: RosArgs) -> Result<(), PlayerError> {
             );
         }
     }
-    let s = stats(&set, &report);
+    // Damage met while playing, then what opening found (a damaged summary, a metadata.yaml
+    // that disagrees with the files, a file cut after its data section, ...) that playback did
+    // not meet again.
+    let mut problems: Vec<String> = report.damage.clone();
+    for p in &set.open_problems {
+        if !problems.contains(p) {
+            problems.push(p.clone());
+        }
+    }
+    problems.extend(
+        set.unreadable
+            .iter()
+            .map(|f| format!("{f}: could not be read")),
+    );
+    let mut s = stats(&set, &report);
+    s.damage = problems.clone();
     info!(
         "played {} messages ({} latched re-sent) in {:.3} s, {} pass(es); lateness p50 {:.0} us, p99 {:.0} us, max {:.0} us; {} later than 1 ms{}",
         s.total,
@@ -718,12 +786,6 @@ pub async fn run_play(args: PlayArgs, ros: RosArgs) -> Result<(), PlayerError> {
             source: e,
         })?;
     }
-    let mut problems: Vec<String> = report.damage.clone();
-    problems.extend(
-        set.unreadable
-            .iter()
-            .map(|f| format!("{f}: could not be read")),
-    );
     if !problems.is_empty() {
         return Err(PlayerError::Damaged {
             input: paths

@@ -100,8 +100,10 @@ mod tests {
 
     #[test]
     fn disagreeing_profiles_fall_back_to_the_default() {
-        let mut a = bagqos::QosProfile::default();
-        a.reliability = bagqos::Reliability::BestEffort;
+        let a = bagqos::QosProfile {
+            reliability: bagqos::Reliability::BestEffort,
+            ..Default::default()
+        };
         let b = bagqos::QosProfile::default();
         let (p, agree) = playback_qos(&[a, b]);
         assert!(!agree);
@@ -112,9 +114,11 @@ mod tests {
 
     #[test]
     fn best_effort_and_depths() {
-        let mut a = bagqos::QosProfile::default();
-        a.reliability = bagqos::Reliability::BestEffort;
-        a.depth = 5;
+        let a = bagqos::QosProfile {
+            reliability: bagqos::Reliability::BestEffort,
+            depth: 5,
+            ..Default::default()
+        };
         let r = to_ros(&playback_qos(std::slice::from_ref(&a)).0);
         assert_eq!(r.reliability, Reliability::BestEffort);
         assert_eq!(latched_depth(&[a]), 5);

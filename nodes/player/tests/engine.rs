@@ -47,9 +47,11 @@ fn bag(dir: &std::path::Path, hz: f64, n: u64, latched_at: &[u64]) -> std::path:
         Some(Schema::ros2msg("string data")),
     ))
     .unwrap();
-    let mut latched = QosProfile::default();
-    latched.durability = Durability::TransientLocal;
-    latched.depth = 1;
+    let latched = QosProfile {
+        durability: Durability::TransientLocal,
+        depth: 1,
+        ..Default::default()
+    };
     let mut t = TopicInfo::new(
         "/state",
         "std_msgs/msg/String",
