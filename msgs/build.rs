@@ -282,6 +282,10 @@ fn main() {
     let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| ".".into()));
     println!("cargo:rerun-if-changed=build.rs");
     println!("cargo:rerun-if-changed=src/idl.rs");
+    // Directories: cargo rescans them, so added files count too.
+    for d in ["msg", "srv", "ros_std"] {
+        println!("cargo:rerun-if-changed={d}");
+    }
     let mut items = Vec::new();
     collect(&root.join("msg"), "morphwing_msgs", "msg", &mut items);
     collect(&root.join("srv"), "morphwing_msgs", "srv", &mut items);

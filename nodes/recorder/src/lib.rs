@@ -574,9 +574,24 @@ pub async fn record(args: RecordArgs, ros: RosArgs) -> Result<RecordSummary, Rec
                             "topic {name} has more than one type ({}); only topics with one type are recorded",
                             t.join(", ")
                         ),
-                        Skip::Own => tracing::warn!(
-                            "topic {name} has another publisher, but the recorder writes its own {name} into the bag (its live loads monitor); the other publisher's messages are not recorded (use --no-loads to record them)"
-                        ),
+                        Skip::Own => {
+                            // Our own loads publisher is discovered too: warn only about others.
+                            let own = rustdds::RTPSEntity::guid(&participant).prefix;
+                            let dds_name = format!("rt{name}");
+                            let others = participant
+                                .discovered_writers()
+                                .iter()
+                                .filter(|w| {
+                                    w.publication_topic_data.topic_name == dds_name
+                                        && w.writer_proxy.remote_writer_guid.prefix != own
+                                })
+                                .count();
+                            if others > 0 {
+                                tracing::warn!(
+                                    "topic {name} has another publisher, but the recorder writes its own {name} into the bag (its live loads monitor); the other publisher's messages are not recorded (use --no-loads to record them)"
+                                );
+                            }
+                        }
                         Skip::Hidden => tracing::debug!(
                             "hidden topic {name} not recorded (--include-hidden-topics)"
                         ),
