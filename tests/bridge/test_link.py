@@ -52,8 +52,16 @@ def watch(rclpy_node):
 
 
 def matched(cols, *names):
+    """Waits until the bridge's writers and this node's readers have discovered each other.
+
+    A reader seeing the writer (`wait_matched`) is only half of it: discovery runs in each
+    direction on its own, and the bridge's (volatile) writers send nothing to a reader they have
+    not discovered yet; between Fast DDS and RustDDS the second half can lag by seconds under
+    load. /uav/link comes every second, so its first message proves the bridge has matched this
+    node's readers (announced together, before the bridge started)."""
     for k in names or cols:
         cols[k].wait_matched()
+    cols["link"].wait_count(1, 30, "the first /uav/link (the bridge has discovered our readers)")
 
 
 def wait_link(cols, pred, timeout, what):
@@ -337,24 +345,67 @@ def test_serial_port_on_a_pseudo_terminal(bridge, watch):
         os.close(slave)
 
 
+_PACED_SENDER = """
+import socket, sys, time
+port, rate = int(sys.argv[1]), float(sys.argv[2])
+data = sys.stdin.buffer.read()
+ticks, pos = [], 0
+while pos < len(data):
+    count = data[pos]
+    pos += 1
+    frames = []
+    for _ in range(count):
+        n = int.from_bytes(data[pos:pos + 2], "little")
+        frames.append(data[pos + 2:pos + 2 + n])
+        pos += 2 + n
+    ticks.append(frames)
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
+addr = ("127.0.0.1", port)
+t0 = time.perf_counter()
+for k, frames in enumerate(ticks):
+    for f in frames:
+        s.sendto(f, addr)
+    d = t0 + (k + 1) / rate - time.perf_counter()
+    if d > 0:
+        time.sleep(d)
+print(time.perf_counter() - t0, flush=True)
+"""
+
+
+def paced_udp_send(port, ticks, rate) -> float:
+    """Sends `ticks` (one tuple of frames each) to udpin:127.0.0.1:PORT at `rate` ticks/s from
+    a process of its own; returns the seconds it took. Not from this process: its rclpy
+    executor thread, busy with the thousands of messages a second the test receives, shares
+    the interpreter lock with the sender and cannot let it keep the pace; nor by spinning on
+    the clock, which would take a whole core of the machine from the bridge being measured (a
+    sender that falls behind a moment catches up, the deadlines are absolute)."""
+    import subprocess
+    import sys
+
+    blob = bytearray()
+    for frames in ticks:
+        blob.append(len(frames))
+        for f in frames:
+            blob += len(f).to_bytes(2, "little") + f
+    r = subprocess.run([sys.executable, "-c", _PACED_SENDER, str(port), str(rate)], input=bytes(blob),
+                       capture_output=True, timeout=120)
+    assert r.returncode == 0, r.stderr.decode(errors="replace")
+    return float(r.stdout.decode().strip())
+
+
 def test_1khz_telemetry_nothing_dropped(bridge, watch):
     """1 kHz ATTITUDE + 1 kHz HIGHRES_IMU for 5 s: every frame reaches an rclpy subscriber of
     mavlink/from and every ATTITUDE an imu/data subscriber; the node reports nothing dropped."""
     port = free_port()
     b = bridge("--url", f"udpin:127.0.0.1:{port}", "--no-stream-requests")
     matched(watch, "from", "imu", "diag")
-    veh = UdpVehicle(port)
     enc = Encoder()
     seconds, rate = 5.0, 1000
     n = int(seconds * rate)
-    t0 = time.perf_counter()
-    for k in range(n):
-        veh.send(enc.attitude(k, 0.1, 0.2, 0.3, float(k), 0, 0))
-        veh.send(enc.highres_imu(k, 0, 0, -9.8, 0, 0, 0, 0, 0, 0, 1000, 0, 0, 20, 0x3F))
-        target = t0 + (k + 1) / rate
-        while time.perf_counter() < target:
-            pass
-    elapsed = time.perf_counter() - t0
+    ticks = [(enc.attitude(k, 0.1, 0.2, 0.3, float(k), 0, 0),
+              enc.highres_imu(k, 0, 0, -9.8, 0, 0, 0, 0, 0, 0, 1000, 0, 0, 20, 0x3F)) for k in range(n)]
+    elapsed = paced_udp_send(port, ticks, rate)
     assert elapsed < seconds * 1.2, f"the sender could not hold 1 kHz ({elapsed:.2f} s for {seconds} s)"
     watch["imu"].wait_count(n, 30, f"{n} imu/data messages (have {len(watch['imu'])})")
     watch["from"].wait_count(2 * n, 30, f"{2 * n} mavlink/from messages (have {len(watch['from'])})")
@@ -366,4 +417,3 @@ def test_1khz_telemetry_nothing_dropped(bridge, watch):
     d, s = diag_values(watch["diag"].last(), "ROS publishing")
     assert d["Dropped"] == "0", d
     assert b.alive()
-    veh.close()

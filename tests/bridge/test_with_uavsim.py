@@ -134,14 +134,25 @@ def test_default_flight_load_factor_from_imu_data(bridge, sim, rclpy_node):
     from sensor_msgs.msg import Imu
     from std_msgs.msg import Empty
 
+    from diagnostic_msgs.msg import DiagnosticArray
+    from morphwing_msgs.msg import LinkStatus
+
+    from bridgehelp import diag_values
+
     n = rclpy_node("loads_watch")
+    diag = Collector(n, DiagnosticArray, "/diagnostics")
     imu = Collector(n, Imu, "/uav/imu/data")
     rel = Collector(n, Empty, "/wing/release")
+    link = Collector(n, LinkStatus, "/uav/link")
     port = free_port()
-    s = sim("--url", f"udpin:127.0.0.1:{port}", "--speedup", "10", "--exit-after-landing", "--linger", "2")
+    # The bridge first, the vehicle once the bridge publishes to us: the flight starts at the
+    # bridge's first HEARTBEAT and takes 13 s at 10x, so it must not start while the bridge's
+    # writers are still discovering our readers (they would publish the pull-up to nobody).
     b = bridge("--url", f"udpout:127.0.0.1:{port}")
     imu.wait_matched()
     rel.wait_matched()
+    link.wait_count(1, 30, "the first /uav/link (the bridge has discovered our readers)")
+    s = sim("--url", f"udpin:127.0.0.1:{port}", "--speedup", "10", "--exit-after-landing", "--linger", "2")
     try:
         s.proc.wait(timeout=240)
     except subprocess.TimeoutExpired:
@@ -149,7 +160,8 @@ def test_default_flight_load_factor_from_imu_data(bridge, sim, rclpy_node):
     assert s.proc.returncode == 0, s.log_text()[-3000:]
     time.sleep(1.0)
     nz = [m.linear_acceleration.z / G for m in imu.all()]
-    assert len(nz) > 2000, f"only {len(nz)} /uav/imu/data messages\n{b.log_text()[-2000:]}"
+    pub = diag_values(diag.last(), "ROS publishing")[0] if diag.last() is not None else None
+    assert len(nz) > 2000, f"only {len(nz)} /uav/imu/data messages; publishing {pub}\n{b.log_text()[-2000:]}"
     assert abs(max(nz) - 2.5) <= 0.05, max(nz)
     assert abs(min(nz) + 1.0) <= 0.05, min(nz)
     assert len(rel) == 1

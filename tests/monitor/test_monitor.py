@@ -509,10 +509,14 @@ def test_ros_mode_shows_the_topics(morphwing_bin, rclpy_node, domain_id, tmux):
     th = threading.Thread(target=stream, daemon=True)
     th.start()
     try:
+        # The latched lock status was published once, before the monitor started: a late
+        # joiner gets it from the writer's history through a reliable repair round (the
+        # writer's next periodic HEARTBEAT, seconds with Fast DDS), so it may come after the
+        # streamed topics: wait for it too.
         def ready():
             s = t.capture()
             return s if ("FBWA" in s and "1234.5 m AMSL" in s and "4321" in s and "Wing released" in s
-                         and "FAULT" in s and "+1.80 g" in s) else None
+                         and "FAULT" in s and "+1.80 g" in s and "4/5 locked" in s) else None
 
         screen = wait_until(ready, 40, "the monitor to show the ROS topics")
         v = screen_values(screen)
@@ -528,8 +532,9 @@ def test_ros_mode_shows_the_topics(morphwing_bin, rclpy_node, domain_id, tmux):
         assert "1.234 m" in screen and "3.250 s ago" in screen
         # No loads node yet: the monitor's own evaluation (paper limits): 1.8 g is OK.
         assert "local, limits paper" in screen and "+1.80 g" in screen and " OK " in screen, screen
-        # CRITICAL: the wing carries load while a unit failed to lock.
-        assert "CRITICAL" in screen, screen
+        # CRITICAL: the wing carries load while a unit failed to lock (an episode is announced
+        # once it has lasted the monitor's minimum duration after the lock status arrived).
+        wait_until(lambda: "CRITICAL" in t.capture(), 10, "CRITICAL: load carried while a unit failed to lock")
 
         # The loads node appears: its value, status and events take over.
         lf_on.set()

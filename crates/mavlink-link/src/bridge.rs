@@ -207,8 +207,12 @@ async fn run(
     };
     let (ack_tx, _) = broadcast::channel::<CommandAck>(64);
     let mut fwd = GcsForwarder::new();
+    // Delay, not Burst: after a stall (a suspended process, a loaded machine) the timers resume
+    // their period instead of firing the missed ticks back to back.
     let mut hb = tokio::time::interval(Duration::from_secs_f64(outgoing::HEARTBEAT_PERIOD));
+    hb.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut status = tokio::time::interval(Duration::from_secs_f64(cfg.status_period.max(0.05)));
+    status.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let (mut events, mut outs) = (Vec::new(), Vec::new());
     let mut reconnects_seen = 0u64;
     let enc = encode.clone();
@@ -224,7 +228,16 @@ async fn run(
                         while reconnects_seen < r { proc.stats_mut().on_reconnect(); reconnects_seen += 1; }
                         tracing::info!(%url, "vehicle link re-established");
                     }
-                    Incoming::Connected(peer) => tracing::info!(%url, %peer, "vehicle link up"),
+                    Incoming::Connected(peer) => {
+                        tracing::info!(%url, %peer, "vehicle link up");
+                        // Announce ourselves at once on a new connection (on udpin, to the peer
+                        // just learnt: the ticks before it, even one a moment ago, had nowhere
+                        // to go), then every second from here.
+                        let f = enc(&outgoing::heartbeat());
+                        proc.stats_mut().on_sent(f.len());
+                        let _ = vehicle.tx.try_send(f.bytes().to_vec());
+                        hb.reset();
+                    }
                     Incoming::Disconnected(why) => tracing::warn!(%url, %why, "vehicle link down"),
                 }
                 for ev in events.drain(..) {
@@ -284,10 +297,11 @@ async fn run(
                     if out_tx.send(o).await.is_err() { return; }
                 }
             }
-            req = req_rx.recv() => {
+            // A closed request channel disables this branch (matching `None` here would make
+            // the loop spin on it).
+            Some(req) = req_rx.recv() => {
                 match req {
-                    None => {}
-                    Some(Request::Command(cmd, reply)) => {
+                    Request::Command(cmd, reply) => {
                         let tx = vehicle.tx.clone();
                         let mut acks = ack_tx.subscribe();
                         let policy = cfg.retry;

@@ -472,8 +472,10 @@ impl Converter {
                 let acc = [i.xacc as f64, i.yacc as f64, i.zacc as f64].map(|v| v * scale);
                 self.imu_raw(gyro, acc, recv_ns, &frame_id, out);
                 if autopilot != Some(modes::AUTOPILOT_ARDUPILOT) {
-                    // MAVROS: acceleration of RAW_IMU is only known on ArduPilot.
-                    self.linear_accel_flu = Some([0.0; 3]);
+                    // MAVROS: acceleration of RAW_IMU is only known on ArduPilot. MAVROS then
+                    // publishes zeros; we mark them unknown too (REP-145: covariance[0] = -1),
+                    // so that a consumer (the loads monitor) does not read 0 g.
+                    self.linear_accel_flu = None;
                 }
             }
             MavMessage::GPS_RAW_INT(g) => {

@@ -69,6 +69,8 @@ pub const RADIO_COMPID: u8 = b'D';
 #[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
 pub struct SeqCounter {
     last: Option<u8>,
+    /// Receive time of `last` [ns] (only through [`SeqCounter::update_at`]).
+    last_t: Option<i64>,
     /// Bit k set: sequence number `last - k` was counted lost and has not arrived.
     missing: u64,
     /// Frames counted lost.
@@ -79,16 +81,39 @@ pub struct SeqCounter {
     pub duplicates: u64,
 }
 
+/// A frame up to the reorder window behind the newest is taken as late (or a duplicate) only if
+/// it arrives within this time of the newest [ns]; later, the sender has restarted or resumed
+/// its sequence after an outage and the jump is counted as a gap, as MAVProxy and pymavlink count
+/// every jump. Our choice: reordering on a UDP or radio link is a matter of milliseconds, and
+/// 1 s is more than any link delays one frame behind its successors.
+pub const LATE_FRAME_LIMIT_NS: i64 = 1_000_000_000;
+
 impl SeqCounter {
-    /// Accounts for a frame with sequence number `seq`.
+    /// Accounts for a frame with sequence number `seq`, without receive times (every frame up
+    /// to `reorder_window` behind the newest is late or a duplicate).
     pub fn update(&mut self, seq: u8, reorder_window: u8) {
-        let window = reorder_window.min(63);
+        self.update_inner(seq, reorder_window, false);
+    }
+
+    /// Accounts for a frame with sequence number `seq` received at `now` [ns]: as
+    /// [`SeqCounter::update`], but a frame behind the newest by more than
+    /// [`LATE_FRAME_LIMIT_NS`] of receive time is a new start of the sequence, counted as a gap.
+    pub fn update_at(&mut self, seq: u8, reorder_window: u8, now: i64) {
+        let stale = self
+            .last_t
+            .is_some_and(|t| now.saturating_sub(t) > LATE_FRAME_LIMIT_NS);
+        self.update_inner(seq, reorder_window, stale);
+        self.last_t = Some(now);
+    }
+
+    fn update_inner(&mut self, seq: u8, reorder_window: u8, stale: bool) {
+        let window = if stale { 0 } else { reorder_window.min(63) };
         let Some(last) = self.last else {
             self.last = Some(seq);
             return;
         };
         let behind = last.wrapping_sub(seq);
-        if behind == 0 {
+        if behind == 0 && !stale {
             self.duplicates += 1;
             return;
         }
@@ -396,7 +421,7 @@ impl LinkStats {
         p.last_seen = now;
         p.window.push(now, msgid, frame.len() as u32, w);
         if !skip_seq {
-            p.seq.update(frame.seq(), reorder);
+            p.seq.update_at(frame.seq(), reorder, now);
         }
         let is_target_hb = msgid == 0
             && sysid == self.cfg.target_sysid
@@ -550,6 +575,33 @@ mod tests {
         assert_eq!(run(&[10, 111]).lost, 100);
         // Full cycle skipped is indistinguishable from no loss (mod 256): counted 0.
         assert_eq!(run(&[7, 7 + 1]).lost, 0);
+    }
+
+    #[test]
+    fn a_backward_jump_after_an_outage_is_a_gap_as_mavproxy_counts_it() {
+        let ms = 1_000_000;
+        // 50 Hz, then 4 s of silence, then the sender's sequence 22 behind: 233 lost, as
+        // MAVProxy's (seq - last - 1) mod 256.
+        let mut c = SeqCounter::default();
+        for (i, s) in (100u8..110).enumerate() {
+            c.update_at(s, 32, i as i64 * 20 * ms);
+        }
+        c.update_at(87, 32, 9 * 20 * ms + 4000 * ms);
+        c.update_at(88, 32, 9 * 20 * ms + 4020 * ms);
+        assert_eq!((c.lost, c.duplicates, c.reordered), (233, 0, 0));
+        // The same jump within milliseconds is a duplicate (87 .. 109 were all received).
+        let mut c = SeqCounter::default();
+        for (i, s) in (80u8..110).enumerate() {
+            c.update_at(s, 32, i as i64 * 20 * ms);
+        }
+        c.update_at(87, 32, 29 * 20 * ms + 5 * ms);
+        assert_eq!((c.lost, c.duplicates), (0, 1));
+        // A late frame within the limit still takes its loss back.
+        let mut c = SeqCounter::default();
+        c.update_at(1, 32, 0);
+        c.update_at(3, 32, 20 * ms);
+        c.update_at(2, 32, 25 * ms);
+        assert_eq!((c.lost, c.reordered), (0, 1));
     }
 
     #[test]
