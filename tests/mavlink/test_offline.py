@@ -10,19 +10,23 @@ from mwtool import run
 TLOG = "tlog/uavlogviewer_vtol.tlog"
 
 
-def expected_loss(seqs, window=32):
+def expected_loss(seqs, times, window=32, late_limit_s=1.0):
     """The documented rule (crates/mavlink-link/src/stats.rs), re-implemented: MAVProxy's
-    (seq - (last + 1)) mod 256, except that frames up to `window` behind the newest are late:
-    they take back their loss if they had been counted lost, else they are duplicates."""
-    last, lost, missing = None, 0, set()
-    for s in seqs:
+    (seq - (last + 1)) mod 256, except that frames up to `window` behind the newest and received
+    within `late_limit_s` of it are late: they take back their loss if they had been counted lost,
+    else they are duplicates. Later than that (after an outage) a backward jump is a gap."""
+    last, last_t, lost, missing = None, None, 0, set()
+    for s, t in zip(seqs, times):
         if last is None:
-            last = s
+            last, last_t = s, t
             continue
+        stale = t - last_t > late_limit_s
+        last_t = t
+        w = 0 if stale else window
         behind = (last - s) % 256
-        if behind == 0:
+        if behind == 0 and not stale:
             continue
-        if behind <= window:
+        if behind <= w:
             if s in missing:
                 missing.discard(s)
                 lost -= 1
@@ -35,6 +39,11 @@ def expected_loss(seqs, window=32):
     return lost
 
 
+def mavproxy_loss(seqs):
+    """MAVProxy's count: every jump, (seq - (last + 1)) mod 256."""
+    return sum((b - a - 1) % 256 for a, b in zip(seqs, seqs[1:]))
+
+
 def test_tlog_conversion_report_and_round_trip(fixtures_dir, tmp_path):
     path = fixtures_dir / TLOG
     out = tmp_path / "back.tlog"
@@ -45,13 +54,14 @@ def test_tlog_conversion_report_and_round_trip(fixtures_dir, tmp_path):
     from pymavlink import mavutil
 
     m = mavutil.mavlink_connection(str(path))
-    counts, seqs, modes, first, lastt = collections.Counter(), [], [], None, None
+    counts, seqs, times, modes, first, lastt = collections.Counter(), [], [], [], None, None
     while True:
         msg = m.recv_msg()
         if msg is None:
             break
         counts[msg.get_msgId()] += 1
         seqs.append(msg.get_seq())
+        times.append(msg._timestamp)
         if msg.get_type() == "HEARTBEAT":
             modes.append(mavutil.mode_string_v10(msg))
             hb = msg
@@ -71,7 +81,10 @@ def test_tlog_conversion_report_and_round_trip(fixtures_dir, tmp_path):
     link = s["link"]
     assert link["frames_received"] == sum(counts.values())
     assert link["crc_errors"] == 0 and link["parse_errors"] == 0 and link["heartbeats"] == 199
-    assert link["frames_lost"] == expected_loss(seqs)
+    assert link["frames_lost"] == expected_loss(seqs, times)
+    # This log has no reordering: the count is MAVProxy's (two outages included, after which
+    # the sequence restarts behind the last number seen).
+    assert link["frames_lost"] == mavproxy_loss(seqs)
     # The same topics as the live bridge, with the expected counts.
     per = res["per_topic"]
     assert per["mavlink/from"] == sum(counts.values())
