@@ -585,14 +585,18 @@ fn short_profile_releases_unloaded_pulls_2_5_g_pushes_minus_1_g_and_lands_in_und
     let low = r.samples.iter().map(accel_nz).fold(f64::MAX, f64::min);
     assert!((peak - 2.5).abs() <= 0.05, "peak n_z {peak}");
     assert!((low + 1.0).abs() <= 0.05, "lowest n_z {low}");
-    let release = event_time(&r, |k| matches!(k, EventKind::WingReleased { .. })).expect("released");
+    let release =
+        event_time(&r, |k| matches!(k, EventKind::WingReleased { .. })).expect("released");
     let near = r
         .samples
         .iter()
         .filter(|s| (s.t_s - release).abs() <= 0.5)
         .map(accel_nz)
         .fold(0.0_f64, |m, n| m.max(n.abs()));
-    assert!(near < 0.2, "|n_z| up to {near} g within 0.5 s of the release");
+    assert!(
+        near < 0.2,
+        "|n_z| up to {near} g within 0.5 s of the release"
+    );
     let last = r.samples.last().expect("samples");
     assert_eq!(last.phase, Phase::Landed);
     assert!(last.t_s < 80.0, "the short flight lasts {} s", last.t_s);
