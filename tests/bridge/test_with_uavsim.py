@@ -146,22 +146,35 @@ def test_default_flight_load_factor_from_imu_data(bridge, sim, rclpy_node):
     link = Collector(n, LinkStatus, "/uav/link")
     port = free_port()
     # The bridge first, the vehicle once the bridge publishes to us: the flight starts at the
-    # bridge's first HEARTBEAT and takes 13 s at 10x, so it must not start while the bridge's
-    # writers are still discovering our readers (they would publish the pull-up to nobody).
+    # bridge's first HEARTBEAT, so it must not start while the bridge's writers are still
+    # discovering our readers (they would publish the pull-up to nobody). At 4x (about 33 s;
+    # IMU at 200 Hz) a Python subscriber keeps up with the keep-last-10 sensor topics; at 10x
+    # (500 Hz) it falls behind on this 2-core machine and DDS replaces what it has not taken.
     b = bridge("--url", f"udpout:127.0.0.1:{port}")
     imu.wait_matched()
     rel.wait_matched()
     link.wait_count(1, 30, "the first /uav/link (the bridge has discovered our readers)")
-    s = sim("--url", f"udpin:127.0.0.1:{port}", "--speedup", "10", "--exit-after-landing", "--linger", "2")
+    s = sim("--url", f"udpin:127.0.0.1:{port}", "--speedup", "4", "--exit-after-landing", "--linger", "2")
     try:
         s.proc.wait(timeout=240)
     except subprocess.TimeoutExpired:
         pytest.fail("uav-sim did not land within 240 s:\n" + s.log_text()[-3000:])
     assert s.proc.returncode == 0, s.log_text()[-3000:]
-    time.sleep(1.0)
+    # The executor may still be working through what DDS delivered: wait until the count holds
+    # still for 2 s (at most 60 s), not a fixed time.
+    deadline, last, still = time.monotonic() + 60, -1, time.monotonic()
+    while time.monotonic() < deadline:
+        n_now = len(imu)
+        if n_now != last:
+            last, still = n_now, time.monotonic()
+        elif time.monotonic() - still > 2.0:
+            break
+        time.sleep(0.1)
     nz = [m.linear_acceleration.z / G for m in imu.all()]
     pub = diag_values(diag.last(), "ROS publishing")[0] if diag.last() is not None else None
     assert len(nz) > 2000, f"only {len(nz)} /uav/imu/data messages; publishing {pub}\n{b.log_text()[-2000:]}"
-    assert abs(max(nz) - 2.5) <= 0.05, max(nz)
+    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in imu.all()]
+    gaps = sorted(((b - a), a - stamps[0]) for a, b in zip(stamps, stamps[1:]))[-5:]
+    assert abs(max(nz) - 2.5) <= 0.05, f"max {max(nz)}, {len(nz)} samples, largest stamp gaps (s, at s) {gaps}; publishing {pub}"
     assert abs(min(nz) + 1.0) <= 0.05, min(nz)
     assert len(rel) == 1

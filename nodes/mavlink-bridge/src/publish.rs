@@ -18,7 +18,7 @@ use morphwing_msgs::sensor_msgs::msg::{BatteryState, Imu, NavSatFix, TimeReferen
 use morphwing_msgs::std_msgs::msg::{Empty, Float64};
 use morphwing_ros::qos::{self, QosProfile};
 use morphwing_ros::{RosError, RosNode};
-use ros2_client::qos::History;
+use ros2_client::qos::{History, Reliability};
 
 /// Counters of one topic.
 #[derive(Debug, Default)]
@@ -57,6 +57,10 @@ pub struct Publishers {
     unrouted: AtomicU64,
 }
 
+/// History depth of the sensor topics when they are reliable (`sensor_qos` `default`) [samples]:
+/// 0.5 s of IMU at 200 Hz, 0.2 s at 500 Hz (our choice; rclcpp's default profile has 10).
+pub const SENSOR_RELIABLE_DEPTH: usize = 100;
+
 /// Topic names and QoS of the publishers.
 #[derive(Debug, Clone)]
 pub struct PublisherQos {
@@ -73,8 +77,18 @@ pub struct PublisherQos {
 impl PublisherQos {
     /// The profiles for `sensor` (a [`qos::by_name`] name) and a `mavlink/from` depth.
     pub fn new(sensor: &str, mavlink_from_depth: usize) -> Result<PublisherQos, RosError> {
-        let sensor = qos::by_name(sensor)
+        let mut sensor = qos::by_name(sensor)
             .ok_or_else(|| RosError::Config(format!("sensor_qos {sensor:?}: unknown profile")))?;
+        // A reliable sensor topic keeps SENSOR_RELIABLE_DEPTH samples for repair, not rclcpp's
+        // 10: at 200-500 Hz a reader that misses a few datagrams (a busy subscriber, a loaded
+        // machine) would otherwise find the samples it asks again for already replaced.
+        if matches!(sensor.reliability, Reliability::Reliable { .. }) {
+            if let History::KeepLast { depth } = sensor.history {
+                sensor.history = History::KeepLast {
+                    depth: depth.max(SENSOR_RELIABLE_DEPTH),
+                };
+            }
+        }
         let mut mavlink_from = qos::default_profile();
         mavlink_from.history = History::KeepLast {
             depth: mavlink_from_depth.max(1),

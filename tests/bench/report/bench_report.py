@@ -122,10 +122,13 @@ print(json.dumps({"samples": n, "n_max": best[0], "n_min": worst[0], "t_n_max": 
 def run_measured(cmd: list[str]) -> tuple[str, float, int]:
     """Runs cmd; returns (stdout, wall seconds, peak RSS in KiB of that process)."""
     t0 = time.perf_counter()
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    out = p.stdout.read()
-    err = p.stderr.read()
-    _, status, ru = os.wait4(p.pid, 0)
+    # stderr to a file: read after stdout, a pipe would fill up with the event log and block.
+    with tempfile.TemporaryFile() as errf:
+        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=errf)
+        out = p.stdout.read()
+        _, status, ru = os.wait4(p.pid, 0)
+        errf.seek(0)
+        err = errf.read()
     wall = time.perf_counter() - t0
     if os.waitstatus_to_exitcode(status) != 0:
         sys.exit(f"{cmd[0]} failed: {err.decode()[-3000:]}")
