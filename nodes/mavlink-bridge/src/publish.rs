@@ -82,12 +82,12 @@ impl PublisherQos {
         // A reliable sensor topic keeps SENSOR_RELIABLE_DEPTH samples for repair, not rclcpp's
         // 10: at 200-500 Hz a reader that misses a few datagrams (a busy subscriber, a loaded
         // machine) would otherwise find the samples it asks again for already replaced.
-        if matches!(sensor.reliability, Reliability::Reliable { .. }) {
-            if let History::KeepLast { depth } = sensor.history {
-                sensor.history = History::KeepLast {
-                    depth: depth.max(SENSOR_RELIABLE_DEPTH),
-                };
-            }
+        if matches!(sensor.reliability, Reliability::Reliable { .. })
+            && let History::KeepLast { depth } = sensor.history
+        {
+            sensor.history = History::KeepLast {
+                depth: depth.max(SENSOR_RELIABLE_DEPTH),
+            };
         }
         let mut mavlink_from = qos::default_profile();
         mavlink_from.history = History::KeepLast {
