@@ -32,7 +32,7 @@ BIG_SIZE = 64 * 1024
 
 
 def bagtool() -> Path:
-    r = subprocess.run(["cargo", "build", "--release", "-p", "morphwing_bag", "--examples"], cwd=REPO, capture_output=True, text=True)
+    r = subprocess.run(["cargo", "build", "--release", "--workspace", "--all-targets"], cwd=REPO, capture_output=True, text=True)
     if r.returncode != 0:
         sys.exit("cargo build --release -p morphwing_bag --examples failed:\n" + r.stderr[-3000:])
     exe = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target")) / "release" / "examples" / "bagtool"

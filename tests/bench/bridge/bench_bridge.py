@@ -176,7 +176,7 @@ def main():
         return
 
     target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
-    r = subprocess.run(["cargo", "build", "--release", "--quiet", "-p", "morphwing"], cwd=REPO)
+    r = subprocess.run(["cargo", "build", "--release", "--quiet", "--workspace", "--all-targets"], cwd=REPO)
     if r.returncode != 0:
         sys.exit("cargo build --release -p morphwing failed")
     morphwing = target / "release" / "morphwing"

@@ -65,7 +65,7 @@ def main():
         sys.exit(f"input tlog {args.tlog} missing (../shared/fixtures)")
     tool = os.environ.get("MORPHWING_MAVLINK_TOOL")
     if not tool:
-        r = subprocess.run(["cargo", "build", "--release", "-p", "morphwing_mavlink", "--examples"], cwd=REPO)
+        r = subprocess.run(["cargo", "build", "--release", "--workspace", "--all-targets"], cwd=REPO)
         if r.returncode != 0:
             sys.exit("cargo build of morphwing_mavlink examples failed")
         target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))

@@ -2,7 +2,7 @@
 side by side with pymavlink merely decoding the same stream, in one run.
 
     . tests/setup-env.sh
-    cargo build --release -p morphwing
+    cargo build --release --workspace --all-targets
     python3 tests/bench/monitor/bench_monitor.py [--speedup 1,10] [--seconds 20] [--screen]
 
 For each speed-up: uav-sim on udpin, then on the same port the monitor (plain mode, or with
@@ -122,7 +122,7 @@ def main():
     a = ap.parse_args()
     binary = TARGET / "release" / "morphwing"
     if not binary.exists():
-        sys.exit(f"{binary} is missing: cargo build --release -p morphwing")
+        sys.exit(f"{binary} is missing: cargo build --release --workspace --all-targets")
     print(f"CPU: {cpu_model()}, {os.cpu_count()} cores, load average {os.getloadavg()}")
     print(f"monitor mode: {'screen (tmux, 10 Hz)' if a.screen else 'plain'}")
     print(f"{'speedup':>7} {'frames/s':>9} {'monitor %CPU':>12} {'us/frame':>9} {'pymavlink %CPU':>14} {'us/frame':>9} {'ratio':>6}")

@@ -36,7 +36,9 @@ RATES = [1_000, 2_000, 5_000, 10_000, 20_000, 50_000, 100_000, 200_000]
 
 
 def build() -> tuple[Path, Path]:
-    for args in (["-p", "morphwing", "--bin", "morphwing"], ["-p", "morphwing_recorder", "--example", "imu_flood"]):
+    # The whole workspace, as tests/run-all.sh builds it (a -p build unifies features otherwise
+    # and rebuilds shared crates).
+    for args in (["--workspace", "--all-targets"],):
         r = subprocess.run(["cargo", "build", "--release", *args], cwd=REPO, capture_output=True, text=True)
         if r.returncode != 0:
             sys.exit(f"cargo build --release {' '.join(args)} failed:\n{r.stderr[-3000:]}")

@@ -37,7 +37,7 @@ T0 = 1_760_000_000_000_000_000
 
 
 def morphwing() -> Path:
-    r = subprocess.run(["cargo", "build", "--release", "-p", "morphwing", "--bin", "morphwing"], cwd=REPO,
+    r = subprocess.run(["cargo", "build", "--release", "--workspace", "--all-targets"], cwd=REPO,
                        capture_output=True, text=True)
     if r.returncode != 0:
         sys.exit("cargo build --release -p morphwing failed:\n" + r.stderr[-3000:])

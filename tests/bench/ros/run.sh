@@ -11,7 +11,7 @@ cd "$repo"
 secs="${1:-10}"
 flat="${2:-20000}"
 if [ -z "${MORPHWING_VENV:-}" ]; then . tests/setup-env.sh; fi
-cargo build --release --quiet -p morphwing_ros --example pubsub_bench
+cargo build --release --quiet --workspace --all-targets
 rust="${CARGO_TARGET_DIR:-$repo/target}/release/examples/pubsub_bench"
 py="python3 $repo/tests/bench/ros/rclpy_pubsub.py"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-77}"

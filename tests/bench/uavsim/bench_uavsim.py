@@ -42,7 +42,7 @@ def pinned(cmd):
 
 def build_after() -> pathlib.Path:
     target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
-    cmd = ["cargo", "build", "--release", "-p", "morphwing_uav_sim", "--examples"]
+    cmd = ["cargo", "build", "--release", "--workspace", "--all-targets"]
     r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
     if r.returncode != 0:
         sys.exit(f"`{' '.join(cmd)}` failed:\n{r.stderr[-3000:]}")

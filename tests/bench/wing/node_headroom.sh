@@ -6,6 +6,6 @@ set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/../../.." && pwd)"
 cd "$repo"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-78}"
-cargo build --release --quiet -p morphwing_wing_deploy_sim --example headroom
+cargo build --release --quiet --workspace --all-targets
 echo "machine: $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg)"
 "${CARGO_TARGET_DIR:-$repo/target}/release/examples/headroom"

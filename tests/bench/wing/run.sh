@@ -15,12 +15,12 @@ if [ -z "${MORPHWING_VENV:-}" ]; then
   # shellcheck disable=SC1091
   . tests/setup-env.sh
 fi
-exe="$(cargo build --release -p morphwing_wing --example bench --message-format=json-render-diagnostics \
+exe="$(cargo build --release --workspace --all-targets --message-format=json-render-diagnostics \
   | python3 -c 'import json,sys
 for l in sys.stdin:
     try: m=json.loads(l)
     except ValueError: continue
-    if m.get("reason")=="compiler-artifact" and m.get("target",{}).get("name")=="bench" and m.get("executable"): print(m["executable"])')"
+    if m.get("reason")=="compiler-artifact" and m.get("target",{}).get("name")=="bench" and "example" in m["target"].get("kind",[]) and m.get("executable") and "/examples/" in m["executable"]: print(m["executable"])')"
 if [ -z "$exe" ]; then
   echo "wing bench: cargo did not report the bench example's executable" >&2
   exit 1
