@@ -14,6 +14,7 @@
 //!   encapsulation header, byte-identical to `rclpy.serialization.serialize_message`.
 
 pub mod idl;
+pub mod time;
 
 mod generated {
     include!(concat!(env!("OUT_DIR"), "/generated.rs"));

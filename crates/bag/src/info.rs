@@ -411,20 +411,6 @@ fn time_in_sec(ns: i64) -> String {
     format!("{secs}.{frac:09}")
 }
 
-/// Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
-fn civil(days: i64) -> (i64, u32, u32) {
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36524 - doe / 146_096) / 365;
-    let y = yoe + era * 400;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
-    (if m <= 2 { y + 1 } else { y }, m, d)
-}
-
 /// `Mon dd YYYY HH:MM:SS.nnnnnnnnn (sec.nnnnnnnnn)` as rosbag2 prints it (`%b %e %Y`), in UTC.
 pub fn format_time_point(ns: i64) -> String {
     const MON: [&str; 12] = [
@@ -432,7 +418,7 @@ pub fn format_time_point(ns: i64) -> String {
     ];
     let secs = ns.div_euclid(1_000_000_000);
     let frac = ns.rem_euclid(1_000_000_000);
-    let (y, m, d) = civil(secs.div_euclid(86_400));
+    let (y, m, d) = morphwing_msgs::time::civil_from_days(secs.div_euclid(86_400));
     let tod = secs.rem_euclid(86_400);
     format!(
         "{} {:>2} {} {:02}:{:02}:{:02}.{:09} ({})",

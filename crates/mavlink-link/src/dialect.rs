@@ -9,6 +9,7 @@ use std::sync::OnceLock;
 
 pub use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{MavlinkVersion, Message};
+use num_traits::FromPrimitive;
 
 /// Highest message id the lookup table covers directly. The ardupilotmega dialect's largest id is
 /// 52001; MAVLink 2 ids above this are looked up as unknown.
@@ -75,6 +76,29 @@ pub fn msg_name(msgid: u32) -> Option<&'static str> {
 /// Message id of a message name, e.g. `msg_id("HEARTBEAT") == Some(0)`.
 pub fn msg_id(name: &str) -> Option<u32> {
     MavMessage::message_id_from_name(name)
+}
+
+fn strip(debug: String, prefix: &str) -> String {
+    debug
+        .strip_prefix(prefix)
+        .map(str::to_string)
+        .unwrap_or(debug)
+}
+
+/// The dialect's MAV_TYPE name of a HEARTBEAT `type` without its prefix (`FIXED_WING`).
+pub fn mav_type_name(v: u8) -> Option<String> {
+    crate::ardupilotmega::MavType::from_u8(v).map(|t| strip(format!("{t:?}"), "MAV_TYPE_"))
+}
+
+/// The dialect's MAV_AUTOPILOT name without its prefix (`ARDUPILOTMEGA`).
+pub fn mav_autopilot_name(v: u8) -> Option<String> {
+    crate::ardupilotmega::MavAutopilot::from_u8(v)
+        .map(|t| strip(format!("{t:?}"), "MAV_AUTOPILOT_"))
+}
+
+/// The dialect's MAV_STATE name without its prefix (`ACTIVE`).
+pub fn mav_state_name(v: u8) -> Option<String> {
+    crate::ardupilotmega::MavState::from_u8(v).map(|t| strip(format!("{t:?}"), "MAV_STATE_"))
 }
 
 /// Number of message ids the dialect knows.

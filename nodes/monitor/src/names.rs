@@ -1,58 +1,25 @@
 //! Human-readable names of MAVLink enumerations and message ids, and time formatting.
 
-use std::collections::HashMap;
-use std::sync::OnceLock;
-
-use mavlink::Message;
-use morphwing_mavlink::MavMessage;
-use morphwing_mavlink::ardupilotmega::{MavAutopilot, MavState, MavType};
-use num_traits::FromPrimitive;
-
-fn strip(debug: String, prefix: &str) -> String {
-    debug
-        .strip_prefix(prefix)
-        .map(str::to_string)
-        .unwrap_or(debug)
-}
+use morphwing_mavlink::dialect;
 
 /// MAV_TYPE name without its prefix (`FIXED_WING`), or the number in brackets.
 pub fn vehicle_type(v: u8) -> String {
-    match MavType::from_u8(v) {
-        Some(t) => strip(format!("{t:?}"), "MAV_TYPE_"),
-        None => format!("MAV_TYPE({v})"),
-    }
+    dialect::mav_type_name(v).unwrap_or_else(|| format!("MAV_TYPE({v})"))
 }
 
 /// MAV_AUTOPILOT name without its prefix (`ARDUPILOTMEGA`), or the number in brackets.
 pub fn autopilot(v: u8) -> String {
-    match MavAutopilot::from_u8(v) {
-        Some(t) => strip(format!("{t:?}"), "MAV_AUTOPILOT_"),
-        None => format!("MAV_AUTOPILOT({v})"),
-    }
+    dialect::mav_autopilot_name(v).unwrap_or_else(|| format!("MAV_AUTOPILOT({v})"))
 }
 
 /// MAV_STATE name without its prefix (`ACTIVE`), or the number in brackets.
 pub fn system_status(v: u8) -> String {
-    match MavState::from_u8(v) {
-        Some(t) => strip(format!("{t:?}"), "MAV_STATE_"),
-        None => format!("MAV_STATE({v})"),
-    }
+    dialect::mav_state_name(v).unwrap_or_else(|| format!("MAV_STATE({v})"))
 }
 
 /// The ardupilotmega dialect's name of message id `id` (`ATTITUDE`), or `#id` if unknown.
 pub fn message(id: u32) -> String {
-    static NAMES: OnceLock<std::sync::Mutex<HashMap<u32, String>>> = OnceLock::new();
-    let names = NAMES.get_or_init(Default::default);
-    let mut g = match names.lock() {
-        Ok(g) => g,
-        Err(p) => p.into_inner(),
-    };
-    g.entry(id)
-        .or_insert_with(|| match MavMessage::default_message_from_id(id) {
-            Some(m) => m.message_name().to_string(),
-            None => format!("#{id}"),
-        })
-        .clone()
+    dialect::msg_name(id).map_or_else(|| format!("#{id}"), str::to_string)
 }
 
 /// MAV_SEVERITY name (`NOTICE`).
@@ -103,34 +70,7 @@ pub fn event_kind(k: u8) -> String {
     }
 }
 
-/// Civil date (year, month, day) of a day count since 1970-01-01 (H. Hinnant's algorithm).
-fn civil_from_days(z: i64) -> (i64, u32, u32) {
-    let z = z + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let y = yoe + era * 400;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
-    (if m <= 2 { y + 1 } else { y }, m, d)
-}
-
-/// ISO 8601 UTC time with milliseconds of `ns` [ns since the Unix epoch], e.g.
-/// `2026-05-01T04:00:00.123Z`.
-pub fn utc_iso(ns: i64) -> String {
-    let ms = ns.div_euclid(1_000_000);
-    let (secs, ms) = (ms.div_euclid(1000), ms.rem_euclid(1000));
-    let (days, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    let (y, m, d) = civil_from_days(days);
-    format!(
-        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}.{ms:03}Z",
-        sod / 3600,
-        (sod / 60) % 60,
-        sod % 60
-    )
-}
+pub use morphwing_msgs::time::utc_iso;
 
 /// UTC time of day `HH:MM:SS` of `ns` [ns since the Unix epoch].
 pub fn utc_hms(ns: i64) -> String {
