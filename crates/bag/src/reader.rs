@@ -168,6 +168,8 @@ pub(crate) struct FileIndex {
     pub damage: Vec<(u64, BagError)>,
     /// Whether data ended cleanly (footer, data end) — false for a torn or unterminated file.
     pub terminated: bool,
+    /// Whether the file ends with an intact footer record and the closing magic.
+    pub has_footer: bool,
     /// Metadata records in the data section (offset, length, name).
     pub metadata_records: Vec<mcap::MetadataIndex>,
     /// Offsets of records the scan could not use (damage), for recovery decisions.
@@ -636,6 +638,7 @@ pub(crate) fn index_file_mode(
         rosbag2: None,
         damage: Vec::new(),
         terminated: false,
+        has_footer: false,
         metadata_records: Vec::new(),
         resynced: false,
     };
@@ -671,7 +674,18 @@ pub(crate) fn index_file_mode(
             idx.summary.indexed = true;
             idx.terminated = true;
         }
-        Ok(false) => scan(path, &mut r, size, &mut idx, opts, false)?,
+        Ok(false) => {
+            scan(path, &mut r, size, &mut idx, opts, false)?;
+            // A file cut after its data section (in or before the summary) scans cleanly: every
+            // message is there, yet the file is not whole, and nothing else would say so.
+            if !idx.has_footer && idx.damage.is_empty() && idx.summary.problems.is_empty() {
+                idx.summary.problems.push(format!(
+                    "truncated at byte {size}: no intact summary and footer after the data \
+                     section, which ends at byte {} (file scanned; recording interrupted?)",
+                    idx.summary.valid_end
+                ));
+            }
+        }
         Err(e) => {
             idx.summary
                 .problems
@@ -720,6 +734,7 @@ fn read_summary(path: &Path, r: &mut PosReader, size: u64, idx: &mut FileIndex) 
     {
         return Ok(false);
     }
+    idx.has_footer = true;
     let corrupt = |offset: u64, p: String| BagError::Corrupt {
         path: path.into(),
         offset,

@@ -168,8 +168,6 @@ pub fn feed_bag(b: &mut ReportBuilder, path: &Path, progress: bool) -> Result<()
     let pb = progress_bar(it.bytes_total(), progress, "reading");
     let mut n = 0u64;
     let mut stream_problems = Vec::new();
-    // Files the reader found truncated (their end is named already).
-    let mut truncated: Vec<PathBuf> = Vec::new();
     while let Some(item) = it.next() {
         match item {
             Ok(m) => {
@@ -179,9 +177,6 @@ pub fn feed_bag(b: &mut ReportBuilder, path: &Path, progress: bool) -> Result<()
             Err(e) => {
                 tracing::warn!("{e}");
                 let msg = e.to_string();
-                if let morphwing_bag::BagError::Truncated { path, .. } = &e {
-                    truncated.push(path.clone());
-                }
                 b.problem(e.path().map(Path::to_path_buf), e.offset(), msg.clone());
                 stream_problems.push(msg);
             }
@@ -198,50 +193,7 @@ pub fn feed_bag(b: &mut ReportBuilder, path: &Path, progress: bool) -> Result<()
             b.problem(None, None, p);
         }
     }
-    // A file cut after its data end (in or before the summary) scans cleanly: every message is
-    // there, but the file is still truncated, and says so nowhere else.
-    for f in reader.files() {
-        if f.indexed || truncated.contains(&f.path) {
-            continue;
-        }
-        match has_footer(&f.path, f.size) {
-            Ok(true) => {}
-            Ok(false) => {
-                let msg = format!(
-                    "{}: truncated at byte {}: no footer (summary and footer missing after the \
-                     data section, which ends at byte {}; recording interrupted?); the file \
-                     was scanned",
-                    f.path.display(),
-                    f.size,
-                    f.valid_end
-                );
-                tracing::warn!("{msg}");
-                b.problem(Some(f.path.clone()), Some(f.size), msg);
-            }
-            Err(e) => {
-                let msg = format!("{}: cannot read the footer: {e}", f.path.display());
-                tracing::warn!("{msg}");
-                b.problem(Some(f.path.clone()), None, msg);
-            }
-        }
-    }
     Ok(())
-}
-
-/// Whether the MCAP file `path` of `size` bytes ends with a footer record and the magic.
-fn has_footer(path: &Path, size: u64) -> std::io::Result<bool> {
-    use std::io::{Read, Seek, SeekFrom};
-    // Footer record: opcode 0x02, length u64 = 20, summary start u64, summary offset start
-    // u64, summary CRC u32; then the 8-byte magic.
-    const TAIL: u64 = 1 + 8 + 20 + 8;
-    if size < 8 + TAIL {
-        return Ok(false);
-    }
-    let mut f = std::fs::File::open(path)?;
-    f.seek(SeekFrom::Start(size - TAIL))?;
-    let mut tail = [0u8; TAIL as usize];
-    f.read_exact(&mut tail)?;
-    Ok(tail[0] == 0x02 && tail[1..9] == 20u64.to_le_bytes() && &tail[29..37] == MCAP_MAGIC)
 }
 
 /// Streams a tlog through the bridge's own offline conversion

@@ -61,9 +61,6 @@ pub fn bag_info(path: &Path) -> Result<BagInfo, PlayerError> {
             info.needs_recovery = true;
         }
     };
-    for p in crate::source::unterminated_files(&r) {
-        add(p, &mut info);
-    }
     // An intact summary says nothing about the chunks it indexes: read every one (decompress,
     // CRC, records), as playback would, so that damage inside the data section is reported too.
     let bar = scan_progress(path);

@@ -82,30 +82,6 @@ pub fn open_bag(
     BagReader::open_with(path, &opts).map_err(PlayerError::from)
 }
 
-/// Files the reader had to scan because their end (summary, footer, closing magic) is missing
-/// or torn, and for which it reported nothing: a recording that was interrupted, or a file cut
-/// short after its data section. Everything in the data section is readable, but the file is not
-/// whole (`morphwing bag recover` rewrites it).
-pub fn unterminated_files(r: &BagReader) -> Vec<String> {
-    let problems = r.problems();
-    r.files()
-        .iter()
-        .filter(|f| !f.indexed)
-        .filter(|f| {
-            let name = f.path.display().to_string();
-            !problems.iter().any(|p| p.contains(&name))
-        })
-        .map(|f| {
-            format!(
-                "{}: truncated at byte {}: no intact summary and footer after the data section, which ends at byte {} (file scanned; recording interrupted?)",
-                f.path.display(),
-                f.size,
-                f.valid_end
-            )
-        })
-        .collect()
-}
-
 /// Storage files of a bag that the reader could not index at all: listed in the directory (or
 /// in metadata.yaml) but absent from the reader's files.
 fn unreadable_files(path: &Path, r: &BagReader) -> Vec<String> {
@@ -162,7 +138,6 @@ impl BagSet {
             for p in r.problems() {
                 open_problems.push(p);
             }
-            open_problems.extend(unterminated_files(r));
             unreadable.extend(unreadable_files(&paths[b], r));
             for (ti, t) in r.topics().iter().enumerate() {
                 let service = is_service_event_topic(&t.name, &t.type_name);
