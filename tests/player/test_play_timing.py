@@ -53,6 +53,10 @@ def test_1khz_intervals_within_1ms_at_p99(morphwing_bin, tmp_path, domain_id):
           f"p99 {np.percentile(err_cb, 99)*1e6:.0f} us; total duration ratio {ratio:.6f}; "
           f"player lateness p99 {s['lateness_p99_s']*1e6:.0f} us")
     assert p99 < 1e-3, f"p99 interval error {p99*1e3:.3f} ms"
+    # The source timestamp is the send time (as rosbag2's player): set, and before reception.
+    lag = np.array([m[2] - m[3] for m in res["messages"]], dtype=np.int64) / 1e9
+    assert all(m[3] > 0 for m in res["messages"]), "samples without a source timestamp"
+    assert lag.min() > -1e-3 and np.percentile(lag, 50) < 0.01, (lag.min(), np.median(lag))
     # No drift: the whole stream takes the recorded time.
     assert abs(ratio - 1.0) < 1e-3, ratio
 
@@ -70,12 +74,26 @@ def test_rate_10_keeps_up(morphwing_bin, tmp_path, domain_id):
         res = sub.result()
     finally:
         sub.kill()
-    got, dt = intervals(res, key=2)
+    got, _ = intervals(res, key=2)
     assert got == [delivered(d).hex() for _, d in rec], f"received {len(got)} of {n} messages"
-    total = dt.sum() / 1e9
-    want = (rec[-1][0] - rec[0][0]) / 1e9 / 10
+    # Reception time of message i against its scheduled offset (recorded offset / 10). On a
+    # 2-core machine the subscriber's own process (Fast DDS reception and the Python executor
+    # taking 10 kHz) now and then stalls for tens of ms at the start or the end, which shortens or
+    # lengthens the first-to-last span by that much while the player is exactly on time (its own
+    # lateness below). Keeping up is a rate: the median slope between message i and i + n/2 must
+    # be 1, robust to stalls over less than a quarter of the stream; a player that cannot publish
+    # at 10 kHz drifts behind over the whole stream and fails it. The end-to-end span must also
+    # agree, within such a stall (20 %).
+    rx = np.array([m[2] for m in sorted(res["messages"], key=lambda m: m[2])], dtype=np.int64)
+    sched = np.array([t - rec[0][0] for t, _ in rec], dtype=np.float64) / 10
+    half = n // 2
+    slope = float(np.median((rx[half:] - rx[:n - half]) / (sched[half:] - sched[:n - half])))
+    total = (rx[-1] - rx[0]) / 1e9
+    want = sched[-1] / 1e9
     s = json.loads(stats.read_text())
-    print(f"rate 10 (10 kHz): {n} messages in {total:.3f} s (recorded/10: {want:.3f} s); player "
-          f"lateness p99 {s['lateness_p99_s']*1e6:.0f} us, max {s['lateness_max_s']*1e6:.0f} us")
-    assert abs(total - want) / want < 0.05, (total, want)
+    print(f"rate 10 (10 kHz): {n} messages in {total:.3f} s (recorded/10: {want:.3f} s); delivery "
+          f"rate / wanted {1 / slope:.4f}; player lateness p99 {s['lateness_p99_s']*1e6:.0f} us, "
+          f"max {s['lateness_max_s']*1e6:.0f} us; player CPU {s['cpu_s']:.3f} s in {s['wall_s']:.3f} s")
+    assert abs(slope - 1.0) < 0.05, f"delivery at {1 / slope:.3f} of the wanted rate"
+    assert abs(total - want) / want < 0.2, (total, want)
     assert s["total"] == n and s["publish_errors"] == 0

@@ -4,9 +4,10 @@
 //! topics' last messages re-sent whenever playback starts at a later point of the bag.
 //!
 //! Pacing: the engine waits for a message's wall instant by sleeping on its control channel
-//! (so a command interrupts the wait at once) until [`EngineOptions::spin`] before it, then
-//! spins for the rest, so that a 1 kHz stream keeps its intervals to a few microseconds (the
-//! thread's timer slack is set to 1 ns on Linux). Each wall instant is computed from the clock's
+//! (so a command interrupts the wait at once) until a spin window before it ([`DEFAULT_SPIN`],
+//! or [`DEFAULT_SPIN_REALTIME`] when the thread runs `SCHED_FIFO`; [`EngineOptions::spin`]
+//! overrides), then spins for the rest, so that a 1 kHz stream keeps its intervals to a few
+//! microseconds (the thread's timer slack is set to 1 ns on Linux). Each wall instant is computed from the clock's
 //! one anchor, so no drift accumulates; a late message does not shift the ones after it.
 //!
 //! The engine runs on a thread of its own; the bag is read on another one (see
@@ -23,10 +24,24 @@ use crate::PlayerError;
 use crate::source::{BagSet, Item, ItemKind, Msg, Reader, ReaderCmd, spawn_reader};
 use crate::timeline::{PlayClock, SharedClock};
 
-/// Default spin time before a message's instant: 0.5 ms. Linux wakes a sleeping thread some
-/// 50-200 us late on a loaded machine (more under load); spinning the last 0.5 ms absorbs that
-/// at the cost of at most 50 % of one core at 1 kHz (measured: tests/bench/player).
+/// Default spin time before a message's instant under normal (fair) scheduling: 0.5 ms. Linux
+/// wakes a sleeping normal thread some 50-200 us late on a loaded machine (more under load);
+/// spinning the last 0.5 ms absorbs that at the cost of at most 50 % of one core at 1 kHz
+/// (measured: tests/bench/player).
 pub const DEFAULT_SPIN: Duration = Duration::from_micros(500);
+
+/// Default spin time when the engine's thread got real-time scheduling (`SCHED_FIFO`): 20 us.
+/// A real-time thread with 1 ns timer slack wakes within some 10-30 us of its deadline, so a
+/// short spin is enough; the 0.5 ms window would instead keep a real-time thread spinning on a
+/// whole core whenever messages are less than 0.5 ms apart (10 kHz at `--rate 10` of a 1 kHz
+/// bag), starving the subscribers on a small machine. Measured on a 2-core VM against an rclpy
+/// subscriber in another process (tests/player/test_play_timing.py, runs side by side): at
+/// 10 kHz the 0.5 ms window let the subscriber's reception fall behind by up to 0.58 s (5000
+/// messages in 0.45-1.15 s instead of 0.50 s) with the player using 0.73 s of CPU, 20 us
+/// delivered them in 0.500 s every time with 0.39 s of CPU; at 1 kHz the p99 interval error at
+/// DDS reception was 112-136 us with 20 us, 215-377 us with 50 us (player lateness p99 30-50 us
+/// against 10-30 us: the subscriber gains more than the player loses).
+pub const DEFAULT_SPIN_REALTIME: Duration = Duration::from_micros(20);
 
 /// How often the engine looks at its commands while the reader has nothing queued (the reader
 /// is starved, or the bag ended): 2 ms, well below a human's notice.
@@ -83,8 +98,10 @@ pub struct EngineOptions {
     pub delay: Duration,
     /// Start paused.
     pub start_paused: bool,
-    /// Spin this long before each message instant instead of sleeping.
-    pub spin: Duration,
+    /// Spin this long before each message instant instead of sleeping; `None` chooses by the
+    /// scheduling the thread got: [`DEFAULT_SPIN_REALTIME`] under `SCHED_FIFO`, else
+    /// [`DEFAULT_SPIN`].
+    pub spin: Option<Duration>,
     /// Read-ahead queue length [messages].
     pub read_ahead: usize,
     /// Scheduling of the engine's thread.
@@ -100,7 +117,7 @@ impl Default for EngineOptions {
             playback_duration: None,
             delay: Duration::ZERO,
             start_paused: false,
-            spin: DEFAULT_SPIN,
+            spin: None,
             read_ahead: crate::source::DEFAULT_READ_AHEAD,
             priority: Priority::Inherit,
         }
@@ -231,6 +248,8 @@ pub struct Engine<'a, S: Sink> {
     ctrl: Receiver<Control>,
     reader: Reader,
     opts: EngineOptions,
+    /// The spin window in effect (resolved from `opts.spin` and the scheduling in `run`).
+    spin: Duration,
     generation: u64,
     from: u64,
     until: Option<u64>,
@@ -294,10 +313,34 @@ pub fn thread_id() -> i32 {
     0
 }
 
-/// Applies `p` to thread `tid`; returns a description of what was applied.
-pub fn apply_priority(tid: i32, p: Priority) -> String {
+/// What [`apply_priority`] could apply.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Applied {
+    /// The thread runs `SCHED_FIFO` now.
+    pub realtime: bool,
+    /// What was applied, for the log.
+    pub how: String,
+}
+
+impl Applied {
+    fn normal(how: String) -> Self {
+        Applied {
+            realtime: false,
+            how,
+        }
+    }
+}
+
+impl std::fmt::Display for Applied {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.how)
+    }
+}
+
+/// Applies `p` to thread `tid`; returns what was applied.
+pub fn apply_priority(tid: i32, p: Priority) -> Applied {
     let Priority::Realtime(prio) = p else {
-        return "normal scheduling".into();
+        return Applied::normal("normal scheduling".into());
     };
     #[cfg(target_os = "linux")]
     {
@@ -306,21 +349,24 @@ pub fn apply_priority(tid: i32, p: Priority) -> String {
         };
         // SAFETY: sched_setscheduler with a valid sched_param for one thread id.
         if unsafe { libc::sched_setscheduler(tid, libc::SCHED_FIFO, &param) } == 0 {
-            return format!("SCHED_FIFO {prio}");
+            return Applied {
+                realtime: true,
+                how: format!("SCHED_FIFO {prio}"),
+            };
         }
         let fifo = std::io::Error::last_os_error();
         // SAFETY: setpriority on one thread id (Linux: PRIO_PROCESS with a tid).
         if unsafe { libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, FALLBACK_NICE) } == 0 {
-            return format!("nice {FALLBACK_NICE} (SCHED_FIFO refused: {fifo})");
+            return Applied::normal(format!("nice {FALLBACK_NICE} (SCHED_FIFO refused: {fifo})"));
         }
-        format!(
+        Applied::normal(format!(
             "normal scheduling (SCHED_FIFO refused: {fifo}; timing may suffer on a loaded machine)"
-        )
+        ))
     }
     #[cfg(not(target_os = "linux"))]
     {
         let _ = (tid, prio);
-        "normal scheduling".into()
+        Applied::normal("normal scheduling".into())
     }
 }
 
@@ -359,6 +405,7 @@ impl<'a, S: Sink> Engine<'a, S> {
             ctrl,
             reader,
             opts,
+            spin: DEFAULT_SPIN,
             generation: 0,
             from,
             until,
@@ -574,8 +621,8 @@ impl<'a, S: Sink> Engine<'a, S> {
                 return Wait::At(target);
             }
             let rem = target - now;
-            if rem > self.opts.spin {
-                match self.wait_control(Some(rem - self.opts.spin), true) {
+            if rem > self.spin {
+                match self.wait_control(Some(rem - self.spin), true) {
                     Flow::Restart => return Wait::Restart,
                     Flow::Quit => return Wait::Quit,
                     Flow::PublishNow => return Wait::Stepped,
@@ -676,10 +723,22 @@ impl<'a, S: Sink> Engine<'a, S> {
     /// Plays until the end (or, with `loop_playback`, until a Quit command).
     pub fn run(mut self) -> Result<PlayReport, PlayerError> {
         set_timer_slack();
-        if self.opts.priority != Priority::Inherit {
-            let how = apply_priority(thread_id(), self.opts.priority);
-            info!("player thread: {how}");
-        }
+        let realtime = if self.opts.priority != Priority::Inherit {
+            let applied = apply_priority(thread_id(), self.opts.priority);
+            info!("player thread: {applied}");
+            applied.realtime
+        } else {
+            false
+        };
+        self.spin = self.opts.spin.unwrap_or(if realtime {
+            DEFAULT_SPIN_REALTIME
+        } else {
+            DEFAULT_SPIN
+        });
+        info!(
+            "spin window before each message: {} us",
+            self.spin.as_micros()
+        );
         let t0 = Instant::now();
         let mut started = match self.delay() {
             Flow::Quit => {

@@ -110,9 +110,10 @@ pub struct PlayArgs {
     /// After the last message, wait up to this long for reliable subscribers to acknowledge [s].
     #[arg(long, default_value_t = DEFAULT_WAIT_ACKED_S)]
     pub wait_acked: f64,
-    /// Spin (instead of sleeping) this long before each message's instant [us].
-    #[arg(long, default_value_t = crate::engine::DEFAULT_SPIN.as_micros() as u64)]
-    pub spin_us: u64,
+    /// Spin (instead of sleeping) this long before each message's instant [us]; default 20 when
+    /// the timing thread got real-time scheduling, else 500.
+    #[arg(long)]
+    pub spin_us: Option<u64>,
     /// Real-time (SCHED_FIFO) priority of the player's timing thread (the DDS event loop gets
     /// one more); 0 leaves the scheduling as it is. Without permission (CAP_SYS_NICE) the
     /// player tries nice -10, then normal scheduling.
@@ -173,7 +174,7 @@ impl PlayArgs {
                 .transpose()?,
             delay: seconds("--delay", self.delay)?,
             start_paused: self.start_paused,
-            spin: Duration::from_micros(self.spin_us),
+            spin: self.spin_us.map(Duration::from_micros),
             read_ahead: self.read_ahead_queue_size.max(1),
             priority: match self.realtime_priority {
                 0 => Priority::Inherit,
@@ -298,7 +299,10 @@ impl Sink for DdsSink {
                 data[0], data[1]
             ));
         }
-        w.w.write(RawCdr(data.to_vec()), None)
+        // The source timestamp is the send time, as rosbag2's player (rclcpp stamps every
+        // publish); without one the sample carries no INFO_TS and a subscriber sees 0, which a
+        // recorder would store as the publish time.
+        w.w.write(RawCdr(data.to_vec()), Some(rustdds::Timestamp::now()))
             .map_err(|e| format!("{e:?}"))
     }
 }
@@ -539,6 +543,8 @@ pub struct PlayStats {
     pub passes: u64,
     /// Wall time of the playback [s].
     pub wall_s: f64,
+    /// CPU time (user + system) of the whole player process up to the end of playback [s].
+    pub cpu_s: f64,
     /// Median lateness of the paced messages [s].
     pub lateness_p50_s: f64,
     /// 99th percentile lateness [s].
@@ -565,6 +571,7 @@ fn stats(set: &BagSet, r: &PlayReport) -> PlayStats {
         publish_errors: r.publish_errors,
         passes: r.passes,
         wall_s: r.wall.as_secs_f64(),
+        cpu_s: process_cpu_s(),
         lateness_p50_s: r.lateness.quantile_s(0.5),
         lateness_p99_s: r.lateness.quantile_s(0.99),
         lateness_max_s: r.lateness.max_s(),
@@ -572,6 +579,20 @@ fn stats(set: &BagSet, r: &PlayReport) -> PlayStats {
         damage: r.damage.clone(),
         interrupted: r.interrupted,
     }
+}
+
+/// CPU time (user + system) the process has used so far [s]; 0 where unknown.
+fn process_cpu_s() -> f64 {
+    #[cfg(unix)]
+    {
+        // SAFETY: getrusage fills the zeroed struct it is given.
+        let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+        if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } == 0 {
+            let t = |v: libc::timeval| v.tv_sec as f64 + v.tv_usec as f64 * 1e-6;
+            return t(u.ru_utime) + t(u.ru_stime);
+        }
+    }
+    0.0
 }
 
 /// Plays bags until the end (or, with `--loop`, until SIGINT/SIGTERM).
