@@ -373,6 +373,11 @@ class Collector:
         with self.lock:
             return [g[2] for g in self.got]
 
+    def reception_times(self):
+        """DDS reception times (rmw received_timestamp, system clock) [ns]."""
+        with self.lock:
+            return [g[1] for g in self.got]
+
     def __len__(self):
         with self.lock:
             return len(self.got)

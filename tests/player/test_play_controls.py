@@ -205,13 +205,17 @@ def test_start_offset_playback_duration_delay(morphwing_bin, tmp_path, rclpy_nod
     rec = rate_bag(tmp_path / "b", 100, 2.0, topic="/c")
     node = rclpy_node("offset_test")
     col = Collector(node, "/c")
-    t0 = time.monotonic()
+    t0 = time.time_ns()
     play(morphwing_bin, tmp_path / "b", "--start-offset", 0.5, "--playback-duration", 0.5,
          "--delay", 1.0, "--wait-for-subscribers", 1)
-    time.sleep(0.3)
+    # The player ends once the reader acknowledged; the executor may still be delivering.
+    want = [delivered(d) for _, d in rec[50:101]]
+    wait_until(lambda: len(col) >= len(want), 10, f"{len(want)} messages")
+    time.sleep(0.2)  # anything beyond them (which would fail below) has time to show up
     # 0.5 s .. 1.0 s inclusive: messages 50 .. 100.
-    assert col.data() == [delivered(d) for _, d in rec[50:101]]
-    first = col.times()[0]
-    assert first - t0 >= 1.0, "played before --delay had passed"
-    span = col.times()[-1] - first
+    assert col.data() == want
+    # Timing at DDS reception (system clock, ns), not in this process's Python executor.
+    rx = col.reception_times()
+    assert (rx[0] - t0) / 1e9 >= 1.0, "played before --delay had passed"
+    span = (rx[-1] - rx[0]) / 1e9
     assert 0.45 < span < 0.6, span
