@@ -219,3 +219,39 @@ def test_start_offset_playback_duration_delay(morphwing_bin, tmp_path, rclpy_nod
     assert (rx[0] - t0) / 1e9 >= 1.0, "played before --delay had passed"
     span = (rx[-1] - rx[0]) / 1e9
     assert 0.45 < span < 0.6, span
+
+
+def test_every_fresh_client_gets_its_response(morphwing_bin, tmp_path, rclpy_node):
+    """A client created just before its call (as `ros2 service call` does, and `call` above)
+    sends its request as soon as it sees the service; the player may not have discovered the
+    client's response reader yet, and a response written then reaches only the node's older
+    clients of the same service, which drop it. Every such call must still get its response
+    (rmw_fastrtps's own servers wait for that reader too). The earlier clients stay alive, as in
+    the test above, where one response was lost this way."""
+    from std_srvs.srv import Trigger
+
+    rate_bag(tmp_path / "b", 100, 10.0, topic="/c")
+    node = rclpy_node("fresh_clients")
+    proc = start_play(morphwing_bin, tmp_path / "b", "--start-paused")
+    try:
+        lost, took = [], []
+        for i in range(20):
+            cli = node.create_client(Trigger, "/morphwing_player/pause")
+            assert cli.wait_for_service(timeout_sec=10), "service not available"
+            t = time.monotonic()
+            fut = cli.call_async(Trigger.Request())
+            # Fast DDS repairs a request that reached the player before the player had
+            # discovered the client's writer at its next periodic heartbeat, 3 s later.
+            while not fut.done() and time.monotonic() - t < 8.0:
+                time.sleep(0.005)
+            if not fut.done():
+                lost.append(i)
+                continue
+            took.append(time.monotonic() - t)
+            assert fut.result().success, fut.result().message
+        print(f"20 fresh clients: {len(lost)} responses lost; response times [ms]: "
+              f"{[round(x * 1e3) for x in took]}")
+        assert not lost, f"no response to calls {lost}"
+    finally:
+        rc, err = stop(proc)
+    assert rc == 0, err[-3000:]

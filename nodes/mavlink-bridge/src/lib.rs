@@ -271,6 +271,7 @@ pub async fn run_with(
     let pq = PublisherQos::new(&settings.sensor_qos, settings.mavlink_from_depth)?;
     let pubs = Arc::new(Publishers::new(&mut node, &pq, settings.publish_queue)?);
     let server = Arc::new(node.service::<Trigger>("cmd/deploy_wing")?);
+    let responder = node.responder();
     let mut changes = node
         .take_param_changes()
         .ok_or_else(|| morphwing_ros::RosError::Config("parameter changes taken twice".into()))?;
@@ -309,13 +310,14 @@ pub async fn run_with(
                             return;
                         }
                         let server = Arc::clone(&server);
+                        let responder = responder.clone();
                         tokio::spawn(async move {
                             let resp = rx.await.unwrap_or(Trigger_Response {
                                 success: false,
                                 message: "mavlink_bridge shutting down".into(),
                             });
-                            if let Err(e) = server.async_send_response(id, resp).await {
-                                warn!("deploy_wing response: {e:?}");
+                            if let Err(e) = responder.respond(&server, id, resp).await {
+                                warn!("deploy_wing response: {e}");
                             }
                         });
                     }

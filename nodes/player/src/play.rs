@@ -375,6 +375,7 @@ fn trigger_service(
     make: fn(tokio::sync::oneshot::Sender<Result<String, String>>) -> Control,
 ) -> Result<(), PlayerError> {
     let server = Arc::new(node.service::<Trigger>(name)?);
+    let responder = node.responder();
     let name = node.resolve(name)?;
     tasks.spawn(async move {
         let mut reqs = server.receive_request_stream();
@@ -404,8 +405,8 @@ fn trigger_service(
                     },
                 }
             };
-            if let Err(e) = server.async_send_response(id, resp).await {
-                warn!("{name}: sending the response: {e:?}");
+            if let Err(e) = responder.respond(&server, id, resp).await {
+                warn!("{name}: sending the response: {e}");
             }
         }
     });
@@ -440,6 +441,7 @@ fn start_services(
     })?;
 
     let set_rate = Arc::new(node.service::<SetRate>("~/set_rate")?);
+    let responder = node.responder();
     let c = ctrl.clone();
     tasks.spawn(async move {
         let mut reqs = set_rate.receive_request_stream();
@@ -464,13 +466,14 @@ fn start_services(
                     message: m,
                 },
             };
-            if let Err(e) = set_rate.async_send_response(id, resp).await {
-                warn!("set_rate: sending the response: {e:?}");
+            if let Err(e) = responder.respond(&set_rate, id, resp).await {
+                warn!("set_rate: sending the response: {e}");
             }
         }
     });
 
     let seek = Arc::new(node.service::<Seek>("~/seek")?);
+    let responder = node.responder();
     let c = ctrl.clone();
     tasks.spawn(async move {
         let mut reqs = seek.receive_request_stream();
@@ -496,8 +499,8 @@ fn start_services(
                     message: m,
                 },
             };
-            if let Err(e) = seek.async_send_response(id, resp).await {
-                warn!("seek: sending the response: {e:?}");
+            if let Err(e) = responder.respond(&seek, id, resp).await {
+                warn!("seek: sending the response: {e}");
             }
         }
     });

@@ -18,6 +18,7 @@ pub mod node;
 pub mod params;
 pub mod qos;
 pub mod raw;
+pub mod services;
 pub mod shutdown;
 pub mod testing;
 

@@ -460,6 +460,12 @@ impl RosNode {
             .map_err(|e| RosError::Dds(format!("service {resolved}: {e:?}")))
     }
 
+    /// A [`crate::services::Responder`] for this node's servers: responses that wait until the
+    /// requesting client can receive them.
+    pub fn responder(&self) -> crate::services::Responder {
+        crate::services::Responder::new(self.context.domain_participant())
+    }
+
     /// A service client of `name` (resolved), with the Enhanced mapping.
     pub fn client<S: RosService>(
         &mut self,

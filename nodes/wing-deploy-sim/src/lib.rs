@@ -290,6 +290,7 @@ pub async fn run(args: DeploySimArgs, ros_args: RosArgs) -> Result<(), DeploySim
     let lock_pub = node.publisher::<LockStatus>("lock_status", &qos::latched())?;
     let release_sub = node.subscription::<Empty>("release", &qos::default_profile())?;
     let server = Arc::new(node.service::<Trigger>("deploy")?);
+    let responder = node.responder();
     let mut changes = node
         .take_param_changes()
         .ok_or_else(|| morphwing_ros::RosError::Config("parameter changes taken twice".into()))?;
@@ -323,8 +324,8 @@ pub async fn run(args: DeploySimArgs, ros_args: RosArgs) -> Result<(), DeploySim
                             success: false,
                             message: "node shutting down".into(),
                         });
-                        if let Err(e) = server.async_send_response(id, resp).await {
-                            warn!("deploy service response: {e:?}");
+                        if let Err(e) = responder.respond(&server, id, resp).await {
+                            warn!("deploy service response: {e}");
                         }
                     }
                     Err(e) => warn!("deploy service request: {e:?}"),
