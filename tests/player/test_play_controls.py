@@ -20,8 +20,15 @@ from player_helpers import (Collector, delivered, Subscriber, play, qos_yaml, ra
 T0 = 1_700_000_000_000_000_000
 
 
-def call(node, srv_type, name, request, timeout=10.0):
-    cli = node.create_client(srv_type, name)
+def call(node, srv_type, name, request, timeout=10.0, clients=None):
+    """Calls service `name`; with a dict `clients`, reuses the client made for `name` before
+    (a fresh client's first request may wait for Fast DDS's 3 s heartbeat: README,
+    Troubleshooting; test_every_fresh_client_gets_its_response covers fresh clients)."""
+    cli = clients.get(name) if clients is not None else None
+    if cli is None:
+        cli = node.create_client(srv_type, name)
+        if clients is not None:
+            clients[name] = cli
     assert cli.wait_for_service(timeout_sec=timeout), f"service {name} not available"
     fut = cli.call_async(request)
     end = time.monotonic() + timeout
@@ -47,13 +54,17 @@ def test_services_pause_resume_play_next_set_rate_seek(morphwing_bin, tmp_path, 
     from morphwing_msgs.srv import Seek, SetRate
     from std_srvs.srv import Trigger
 
-    rec = rate_bag(tmp_path / "b", 100, 10.0, topic="/c")  # 1000 messages, 10 ms apart
+    # 4000 messages, 10 ms apart: at rate 4 the bag still plays 10 s after the rate change,
+    # so the calls after it find the player playing even when one waits for a DDS repair.
+    rec = rate_bag(tmp_path / "b", 100, 40.0, topic="/c")
     node = rclpy_node("controls_test")
     col = Collector(node, "/c")
     proc = start_play(morphwing_bin, tmp_path / "b", "--start-paused", "--wait-for-subscribers", 1)
+    clients = {}
     try:
         def trig(name):
-            return call(node, Trigger, f"/morphwing_player/{name}", Trigger.Request())
+            return call(node, Trigger, f"/morphwing_player/{name}", Trigger.Request(),
+                        clients=clients)
 
         # Paused: nothing is published.
         time.sleep(1.0)
@@ -67,9 +78,11 @@ def test_services_pause_resume_play_next_set_rate_seek(morphwing_bin, tmp_path, 
         # Resume: about 100 messages per second.
         assert trig("resume").success
         wait_until(lambda: len(col) >= 60, 5, "messages after resume")
-        r = call(node, SetRate, "/morphwing_player/set_rate", SetRate.Request(rate=0.0))
+        r = call(node, SetRate, "/morphwing_player/set_rate", SetRate.Request(rate=0.0),
+                 clients=clients)
         assert not r.success and "rate" in r.message
-        r = call(node, SetRate, "/morphwing_player/set_rate", SetRate.Request(rate=4.0))
+        r = call(node, SetRate, "/morphwing_player/set_rate", SetRate.Request(rate=4.0),
+                 clients=clients)
         assert r.success, r.message
         time.sleep(0.2)
         n0, t0 = len(col), time.monotonic()
@@ -90,9 +103,9 @@ def test_services_pause_resume_play_next_set_rate_seek(morphwing_bin, tmp_path, 
         def at(ns):
             return Seek.Request(time=Time(sec=ns // 10**9, nanosec=ns % 10**9))
 
-        r = call(node, Seek, "/morphwing_player/seek", at(rec[-1][0] + 10**9))
+        r = call(node, Seek, "/morphwing_player/seek", at(rec[-1][0] + 10**9), clients=clients)
         assert not r.success and "outside" in r.message
-        r = call(node, Seek, "/morphwing_player/seek", at(rec[900][0]))
+        r = call(node, Seek, "/morphwing_player/seek", at(rec[900][0]), clients=clients)
         assert r.success, r.message
         assert trig("resume").success
         wait_until(lambda: len(col) >= n1 + 100, 10, "the rest after the seek")
@@ -103,7 +116,9 @@ def test_services_pause_resume_play_next_set_rate_seek(morphwing_bin, tmp_path, 
         assert code == 0, err[-3000:]
     finally:
         if proc.poll() is None:
-            proc.kill()
+            # Failed above: the player's log says what it saw.
+            _, err = stop(proc)
+            print(err[-6000:])
 
 
 def test_loop_resends_latched_topics_at_every_pass(morphwing_bin, tmp_path, rclpy_node):
