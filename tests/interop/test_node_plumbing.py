@@ -79,10 +79,11 @@ def test_remap_and_parameters_from_the_command_line(run_peer, rclpy_node, tmp_pa
              "-p", "label:=from_cli")
     wait_until(lambda: len(got) >= 10, 20, "messages on the remapped topic")
     assert all(m.startswith("from_cli ") for m in got), got[:3]  # -p wins over the file
-    # rate 50 Hz from the file: ten messages in well under a second.
+    # rate 50 Hz from the file, counted over 2 s (a stall of this process's executor delays
+    # callbacks, it does not drop them: the count only moves to the next window).
     t0 = time.monotonic()
     n0 = len(got)
-    time.sleep(1.0)
+    time.sleep(2.0)
     rate = (len(got) - n0) / (time.monotonic() - t0)
     assert 30 < rate < 70, rate
     assert "/chatter" not in dict(node.get_topic_names_and_types())

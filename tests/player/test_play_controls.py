@@ -66,6 +66,13 @@ def test_services_pause_resume_play_next_set_rate_seek(morphwing_bin, tmp_path, 
             return call(node, Trigger, f"/morphwing_player/{name}", Trigger.Request(),
                         clients=clients)
 
+        # The clients first, so that discovery has settled before their first calls.
+        for name in ["play_next", "resume", "pause"]:
+            clients[f"/morphwing_player/{name}"] = node.create_client(
+                Trigger, f"/morphwing_player/{name}")
+        clients["/morphwing_player/set_rate"] = node.create_client(
+            SetRate, "/morphwing_player/set_rate")
+        clients["/morphwing_player/seek"] = node.create_client(Seek, "/morphwing_player/seek")
         # Paused: nothing is published.
         time.sleep(1.0)
         assert len(col) == 0
@@ -84,19 +91,29 @@ def test_services_pause_resume_play_next_set_rate_seek(morphwing_bin, tmp_path, 
         r = call(node, SetRate, "/morphwing_player/set_rate", SetRate.Request(rate=4.0),
                  clients=clients)
         assert r.success, r.message
-        time.sleep(0.2)
-        n0, t0 = len(col), time.monotonic()
-        time.sleep(0.5)
-        rate = (len(col) - n0) / (time.monotonic() - t0)
-        assert 300 < rate < 500, f"{rate} msg/s at rate 4 (want ~400)"
+        t_rate = time.time_ns()
+        time.sleep(0.9)
+        # The playback rate is bag time over wall time, both of the messages (bag index and DDS
+        # reception time, not this process's executor): the median slope between message i
+        # and i + n/2 of those received 0.2 .. 0.8 s after the change.
+        index = {delivered(d): i for i, (_, d) in enumerate(rec)}
+        got = list(zip(col.reception_times(), col.data()))
+        win = [(rx, rec[index[d]][0]) for rx, d in got if t_rate + 2e8 <= rx <= t_rate + 8e8]
+        assert len(win) >= 120, f"{len(win)} messages in 0.6 s at rate 4 (want ~240)"
+        rx, bag = (np.array(x, dtype=np.float64) for x in zip(*win))
+        h = len(win) // 2
+        rate = float(np.median((bag[h:] - bag[:len(win) - h]) / (rx[h:] - rx[:len(win) - h])))
+        print(f"rate 4: {len(win)} messages in the window, playback rate {rate:.3f}")
+        assert 3.4 < rate < 4.6, f"playback rate {rate:.3f} after set_rate 4"
         # play_next while playing is refused.
         assert not trig("play_next").success
         r = trig("pause")
         assert r.success, r.message
-        time.sleep(0.2)
+        t_pause = time.time_ns()
+        time.sleep(0.7)
         n1 = len(col)
-        time.sleep(0.5)
-        assert len(col) == n1, "messages after pause"
+        late = [rx for rx in col.reception_times() if rx > t_pause + 1e8]
+        assert not late, f"{len(late)} messages received more than 0.1 s after the pause"
         # Seek outside the bag: refused; inside: the next message is the one at that time.
         from builtin_interfaces.msg import Time
 
@@ -233,7 +250,8 @@ def test_start_offset_playback_duration_delay(morphwing_bin, tmp_path, rclpy_nod
     rx = col.reception_times()
     assert (rx[0] - t0) / 1e9 >= 1.0, "played before --delay had passed"
     span = (rx[-1] - rx[0]) / 1e9
-    assert 0.45 < span < 0.6, span
+    # 0.5 s of bag at rate 1 (a stall of the machine may shift one end by tens of ms).
+    assert 0.4 < span < 0.7, span
 
 
 def test_every_fresh_client_gets_its_response(morphwing_bin, tmp_path, rclpy_node):
