@@ -4,11 +4,11 @@
 //! topics' last messages re-sent whenever playback starts at a later point of the bag.
 //!
 //! Pacing: the engine waits for a message's wall instant by sleeping on its control channel
-//! (so a command interrupts the wait at once) until a spin window before it ([`DEFAULT_SPIN`],
-//! or [`DEFAULT_SPIN_REALTIME`] when the thread runs `SCHED_FIFO`; [`EngineOptions::spin`]
-//! overrides), then spins for the rest, so that a 1 kHz stream keeps its intervals to a few
-//! microseconds (the thread's timer slack is set to 1 ns on Linux). Each wall instant is computed from the clock's
-//! one anchor, so no drift accumulates; a late message does not shift the ones after it.
+//! (so a command interrupts the wait at once) until a spin window before it, then spins for the
+//! rest, so that a 1 kHz stream keeps its intervals to a few microseconds (the thread's timer
+//! slack is set to 1 ns on Linux). The window is [`EngineOptions::spin`] ([`DEFAULT_SPIN`]) but
+//! never more than half the interval since the previous message, so the timing thread spins at
+//! most half of a core at any rate. Each wall instant is computed from the clock's one anchor, so no drift accumulates; a late message does not shift the ones after it.
 //!
 //! The engine runs on a thread of its own; the bag is read on another one (see
 //! [`crate::source`]), so chunk decompression never delays a message.
@@ -24,24 +24,16 @@ use crate::PlayerError;
 use crate::source::{BagSet, Item, ItemKind, Msg, Reader, ReaderCmd, spawn_reader};
 use crate::timeline::{PlayClock, SharedClock};
 
-/// Default spin time before a message's instant under normal (fair) scheduling: 0.5 ms. Linux
-/// wakes a sleeping normal thread some 50-200 us late on a loaded machine (more under load);
-/// spinning the last 0.5 ms absorbs that at the cost of at most 50 % of one core at 1 kHz
-/// (measured: tests/bench/player).
+/// Default spin time before a message's instant: 0.5 ms, capped at half the interval since the
+/// previous message. Even a `SCHED_FIFO` thread with 1 ns timer slack wakes up to ~1 ms late
+/// now and then on a shared VM (measured in-process, tests/engine.rs at 1 kHz, runs side by
+/// side: p99 interval error 1.3-1.8 us spinning 0.5 ms, 54-729 us spinning 0.1 ms, 28-990 us
+/// spinning 20 us), so the window has to be this long for 1 kHz. The cap keeps a real-time
+/// thread from spinning on a whole core when messages come closer than the window (10 kHz at
+/// `--rate 10` of a 1 kHz bag), which starved the subscribers on 2 cores: an rclpy subscriber
+/// in another process received 5000 messages at 10 kHz in 0.45-1.15 s instead of 0.50 s with
+/// an uncapped 0.5 ms window, in 0.500 s in 6 of 6 runs with 50 us (tests/player/test_play_timing.py).
 pub const DEFAULT_SPIN: Duration = Duration::from_micros(500);
-
-/// Default spin time when the engine's thread got real-time scheduling (`SCHED_FIFO`): 20 us.
-/// A real-time thread with 1 ns timer slack wakes within some 10-30 us of its deadline, so a
-/// short spin is enough; the 0.5 ms window would instead keep a real-time thread spinning on a
-/// whole core whenever messages are less than 0.5 ms apart (10 kHz at `--rate 10` of a 1 kHz
-/// bag), starving the subscribers on a small machine. Measured on a 2-core VM against an rclpy
-/// subscriber in another process (tests/player/test_play_timing.py, runs side by side): at
-/// 10 kHz the 0.5 ms window let the subscriber's reception fall behind by up to 0.58 s (5000
-/// messages in 0.45-1.15 s instead of 0.50 s) with the player using 0.73 s of CPU, 20 us
-/// delivered them in 0.500 s every time with 0.39 s of CPU; at 1 kHz the p99 interval error at
-/// DDS reception was 112-136 us with 20 us, 215-377 us with 50 us (player lateness p99 30-50 us
-/// against 10-30 us: the subscriber gains more than the player loses).
-pub const DEFAULT_SPIN_REALTIME: Duration = Duration::from_micros(20);
 
 /// How often the engine looks at its commands while the reader has nothing queued (the reader
 /// is starved, or the bag ended): 2 ms, well below a human's notice.
@@ -98,10 +90,9 @@ pub struct EngineOptions {
     pub delay: Duration,
     /// Start paused.
     pub start_paused: bool,
-    /// Spin this long before each message instant instead of sleeping; `None` chooses by the
-    /// scheduling the thread got: [`DEFAULT_SPIN_REALTIME`] under `SCHED_FIFO`, else
-    /// [`DEFAULT_SPIN`].
-    pub spin: Option<Duration>,
+    /// Spin this long before each message instant instead of sleeping, but at most half the
+    /// interval since the previous message.
+    pub spin: Duration,
     /// Read-ahead queue length [messages].
     pub read_ahead: usize,
     /// Scheduling of the engine's thread.
@@ -117,7 +108,7 @@ impl Default for EngineOptions {
             playback_duration: None,
             delay: Duration::ZERO,
             start_paused: false,
-            spin: None,
+            spin: DEFAULT_SPIN,
             read_ahead: crate::source::DEFAULT_READ_AHEAD,
             priority: Priority::Inherit,
         }
@@ -248,8 +239,8 @@ pub struct Engine<'a, S: Sink> {
     ctrl: Receiver<Control>,
     reader: Reader,
     opts: EngineOptions,
-    /// The spin window in effect (resolved from `opts.spin` and the scheduling in `run`).
-    spin: Duration,
+    /// Wall instant of the previous paced message (for the spin window's cap).
+    last_target: Option<Instant>,
     generation: u64,
     from: u64,
     until: Option<u64>,
@@ -405,7 +396,7 @@ impl<'a, S: Sink> Engine<'a, S> {
             ctrl,
             reader,
             opts,
-            spin: DEFAULT_SPIN,
+            last_target: None,
             generation: 0,
             from,
             until,
@@ -618,11 +609,16 @@ impl<'a, S: Sink> Engine<'a, S> {
             };
             let now = Instant::now();
             if now >= target {
+                self.last_target = Some(target);
                 return Wait::At(target);
             }
+            let spin = match self.last_target {
+                Some(prev) if target > prev => self.opts.spin.min((target - prev) / 2),
+                _ => self.opts.spin,
+            };
             let rem = target - now;
-            if rem > self.spin {
-                match self.wait_control(Some(rem - self.spin), true) {
+            if rem > spin {
+                match self.wait_control(Some(rem - spin), true) {
                     Flow::Restart => return Wait::Restart,
                     Flow::Quit => return Wait::Quit,
                     Flow::PublishNow => return Wait::Stepped,
@@ -632,6 +628,7 @@ impl<'a, S: Sink> Engine<'a, S> {
             while Instant::now() < target {
                 std::hint::spin_loop();
             }
+            self.last_target = Some(target);
             return Wait::At(target);
         }
     }
@@ -723,22 +720,10 @@ impl<'a, S: Sink> Engine<'a, S> {
     /// Plays until the end (or, with `loop_playback`, until a Quit command).
     pub fn run(mut self) -> Result<PlayReport, PlayerError> {
         set_timer_slack();
-        let realtime = if self.opts.priority != Priority::Inherit {
+        if self.opts.priority != Priority::Inherit {
             let applied = apply_priority(thread_id(), self.opts.priority);
             info!("player thread: {applied}");
-            applied.realtime
-        } else {
-            false
-        };
-        self.spin = self.opts.spin.unwrap_or(if realtime {
-            DEFAULT_SPIN_REALTIME
-        } else {
-            DEFAULT_SPIN
-        });
-        info!(
-            "spin window before each message: {} us",
-            self.spin.as_micros()
-        );
+        }
         let t0 = Instant::now();
         let mut started = match self.delay() {
             Flow::Quit => {

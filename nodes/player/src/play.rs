@@ -110,10 +110,10 @@ pub struct PlayArgs {
     /// After the last message, wait up to this long for reliable subscribers to acknowledge [s].
     #[arg(long, default_value_t = DEFAULT_WAIT_ACKED_S)]
     pub wait_acked: f64,
-    /// Spin (instead of sleeping) this long before each message's instant [us]; default 20 when
-    /// the timing thread got real-time scheduling, else 500.
-    #[arg(long)]
-    pub spin_us: Option<u64>,
+    /// Spin (instead of sleeping) this long before each message's instant [us], at most half
+    /// the interval since the previous message.
+    #[arg(long, default_value_t = crate::engine::DEFAULT_SPIN.as_micros() as u64)]
+    pub spin_us: u64,
     /// Real-time (SCHED_FIFO) priority of the player's timing thread (the DDS event loop gets
     /// one more); 0 leaves the scheduling as it is. Without permission (CAP_SYS_NICE) the
     /// player tries nice -10, then normal scheduling.
@@ -174,7 +174,7 @@ impl PlayArgs {
                 .transpose()?,
             delay: seconds("--delay", self.delay)?,
             start_paused: self.start_paused,
-            spin: self.spin_us.map(Duration::from_micros),
+            spin: Duration::from_micros(self.spin_us),
             read_ahead: self.read_ahead_queue_size.max(1),
             priority: match self.realtime_priority {
                 0 => Priority::Inherit,
