@@ -92,7 +92,10 @@ def test_services_pause_resume_play_next_set_rate_seek(morphwing_bin, tmp_path, 
                  clients=clients)
         assert r.success, r.message
         t_rate = time.time_ns()
-        time.sleep(0.9)
+        # The callbacks run in this process's executor, which may lag behind DDS reception:
+        # wait until a message received after the window is in (they arrive in order).
+        wait_until(lambda: col.reception_times()[-1] > t_rate + 8e8, 10,
+                   "messages received 0.8 s after the rate change")
         # The playback rate is bag time over wall time, both of the messages (bag index and DDS
         # reception time, not this process's executor): the median slope between message i
         # and i + n/2 of those received 0.2 .. 0.8 s after the change.
@@ -110,10 +113,7 @@ def test_services_pause_resume_play_next_set_rate_seek(morphwing_bin, tmp_path, 
         r = trig("pause")
         assert r.success, r.message
         t_pause = time.time_ns()
-        time.sleep(0.7)
-        n1 = len(col)
-        late = [rx for rx in col.reception_times() if rx > t_pause + 1e8]
-        assert not late, f"{len(late)} messages received more than 0.1 s after the pause"
+        time.sleep(0.7)  # paused: nothing may be received in this time
         # Seek outside the bag: refused; inside: the next message is the one at that time.
         from builtin_interfaces.msg import Time
 
@@ -124,11 +124,18 @@ def test_services_pause_resume_play_next_set_rate_seek(morphwing_bin, tmp_path, 
         assert not r.success and "outside" in r.message
         r = call(node, Seek, "/morphwing_player/seek", at(rec[900][0]), clients=clients)
         assert r.success, r.message
+        t_resume = time.time_ns()
         assert trig("resume").success
-        wait_until(lambda: len(col) >= n1 + 100, 10, "the rest after the seek")
-        data = col.data()
-        assert data[n1:n1 + 100] == [delivered(d) for _, d in rec[900:1000]]
-        assert data[:n1] == [delivered(d) for _, d in rec[:n1]]
+        wait_until(lambda: sum(rx >= t_resume for rx in col.reception_times()) >= 100, 10,
+                   "the rest after the seek")
+        # Split by DDS reception time, not by what the executor had delivered when.
+        got = list(zip(col.reception_times(), col.data()))
+        before = [d for rx, d in got if rx <= t_pause + 1e8]
+        paused = [rx for rx, _ in got if t_pause + 1e8 < rx < t_resume]
+        after = [d for rx, d in got if rx >= t_resume]
+        assert not paused, f"{len(paused)} messages received while paused"
+        assert before == [delivered(d) for _, d in rec[:len(before)]]
+        assert after[:100] == [delivered(d) for _, d in rec[900:1000]]
         code, err = stop(proc, timeout=20)
         assert code == 0, err[-3000:]
     finally:
