@@ -32,5 +32,5 @@ else
 fi
 cargo test --release --workspace --doc
 step "interop and cross-crate tests (pytest)"
-python3 -m pytest tests -q -p no:cacheprovider --ignore=tests/bench "$@"
+python3 -m pytest tests -q -rs -p no:cacheprovider --ignore=tests/bench "$@"
 step "all tests passed"

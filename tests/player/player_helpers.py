@@ -395,3 +395,36 @@ def wait_for(pred, timeout, what, interval=0.05):
 
 
 __all__ = [n for n in dir() if not n.startswith("_")] + ["REPO"]
+
+
+_PROBE = r"""
+import json, os, sys, time
+try:
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+    rt = True
+except OSError:
+    rt = False
+n = int(sys.argv[1])
+late = []
+t = time.perf_counter() + 0.01
+for _ in range(n):
+    t += 1e-3
+    d = t - time.perf_counter() - 5e-4
+    if d > 0:
+        time.sleep(d)
+    while time.perf_counter() < t:
+        pass
+    late.append(time.perf_counter() - t)
+late.sort()
+print(json.dumps({"realtime": rt, "p99_s": late[int(0.99 * (n - 1))], "max_s": late[-1]}))
+"""
+
+
+def machine_timing_probe(seconds: float = 3.0) -> dict:
+    """What this machine lets any thread do at 1 kHz, without DDS or the player: a process of
+    its own wakes at 1 ms deadlines as the player does (SCHED_FIFO 10 when permitted, sleep, then
+    spin the last 0.5 ms) and measures how late it runs. {"realtime", "p99_s", "max_s"}. On a
+    shared VM whose host preempts the vCPU this is milliseconds, whatever the player does."""
+    r = subprocess.run([sys.executable, "-c", _PROBE, str(int(seconds * 1000))],
+                       capture_output=True, text=True, timeout=seconds + 30)
+    return json.loads(r.stdout)

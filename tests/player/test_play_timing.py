@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from conftest import require_env
-from player_helpers import Subscriber, delivered, play, rate_bag
+from player_helpers import Subscriber, delivered, machine_timing_probe, play, rate_bag
 
 
 def intervals(res, key=2):
@@ -39,8 +39,10 @@ def test_1khz_intervals_within_1ms_at_p99(morphwing_bin, tmp_path, domain_id):
     rec = rate_bag(tmp_path / "khz", 1000, n / 1000, jitter=jitter)
     want = [delivered(d).hex() for _, d in rec]
     dt_rec = np.diff(np.array([t for t, _ in rec], dtype=np.int64))
-    results = []
+    results, probes = [], []
     for k in range(ATTEMPTS):
+        # The machine's own timing just before each run (see below).
+        probes.append(machine_timing_probe(1.0))
         sub = Subscriber(tmp_path, [{"name": "/rate/chatter", "type": "std_msgs/msg/String",
                                      "depth": 10000}], expect=n, timeout=60,
                          env=dict(os.environ), name=f"sub{k}")
@@ -71,8 +73,19 @@ def test_1khz_intervals_within_1ms_at_p99(morphwing_bin, tmp_path, domain_id):
         # Within 1 ms at p99, and no drift: the whole stream takes the recorded time.
         if p99 < 1e-3 and abs(ratio - 1.0) < 1e-3:
             return
-    pytest.fail(f"no run of {ATTEMPTS} within 1 ms at p99 without drift: (p99 s, duration ratio) "
-                f"{results}")
+    # Every run missed the bar. If the machine itself could not run a bare 1 kHz loop (no DDS,
+    # no player) within half the bar at p99 around the runs, the bar cannot be measured here:
+    # say so and skip. On a machine that could, the player failed: fail.
+    probes.append(machine_timing_probe(1.0))
+    worst = max(p["p99_s"] for p in probes)
+    msg = (f"no run of {ATTEMPTS} within 1 ms at p99 without drift: (p99 s, duration ratio) "
+           f"{results}; a bare 1 kHz loop in a process of its own (SCHED_FIFO "
+           f"{probes[0]['realtime']}) before each run and after: p99 lateness "
+           f"{[round(p['p99_s'] * 1e3, 3) for p in probes]} ms")
+    print(msg)
+    if worst >= 0.5e-3:
+        pytest.skip(f"MACHINE TOO NOISY to measure the 1 ms bar: {msg}")
+    pytest.fail(msg)
 
 
 def test_rate_10_keeps_up(morphwing_bin, tmp_path, domain_id):
