@@ -8,7 +8,8 @@
 //! rest, so that a 1 kHz stream keeps its intervals to a few microseconds (the thread's timer
 //! slack is set to 1 ns on Linux). The window is [`EngineOptions::spin`] ([`DEFAULT_SPIN`]) but
 //! never more than half the interval since the previous message, so the timing thread spins at
-//! most half of a core at any rate. Each wall instant is computed from the clock's one anchor, so no drift accumulates; a late message does not shift the ones after it.
+//! most half of a core at any rate. Each wall instant is computed from the clock's one anchor,
+//! so no drift accumulates; a late message does not shift the ones after it.
 //!
 //! The engine runs on a thread of its own; the bag is read on another one (see
 //! [`crate::source`]), so chunk decompression never delays a message.
@@ -32,7 +33,8 @@ use crate::timeline::{PlayClock, SharedClock};
 /// thread from spinning on a whole core when messages come closer than the window (10 kHz at
 /// `--rate 10` of a 1 kHz bag), which starved the subscribers on 2 cores: an rclpy subscriber
 /// in another process received 5000 messages at 10 kHz in 0.45-1.15 s instead of 0.50 s with
-/// an uncapped 0.5 ms window, in 0.500 s in 6 of 6 runs with 50 us (tests/player/test_play_timing.py).
+/// an uncapped 0.5 ms window, in 0.500 s in 6 of 6 runs with the cap (50 us at 10 kHz;
+/// tests/player/test_play_timing.py).
 pub const DEFAULT_SPIN: Duration = Duration::from_micros(500);
 
 /// How often the engine looks at its commands while the reader has nothing queued (the reader
@@ -304,34 +306,10 @@ pub fn thread_id() -> i32 {
     0
 }
 
-/// What [`apply_priority`] could apply.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Applied {
-    /// The thread runs `SCHED_FIFO` now.
-    pub realtime: bool,
-    /// What was applied, for the log.
-    pub how: String,
-}
-
-impl Applied {
-    fn normal(how: String) -> Self {
-        Applied {
-            realtime: false,
-            how,
-        }
-    }
-}
-
-impl std::fmt::Display for Applied {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.how)
-    }
-}
-
-/// Applies `p` to thread `tid`; returns what was applied.
-pub fn apply_priority(tid: i32, p: Priority) -> Applied {
+/// Applies `p` to thread `tid`; returns a description of what was applied.
+pub fn apply_priority(tid: i32, p: Priority) -> String {
     let Priority::Realtime(prio) = p else {
-        return Applied::normal("normal scheduling".into());
+        return "normal scheduling".into();
     };
     #[cfg(target_os = "linux")]
     {
@@ -340,24 +318,21 @@ pub fn apply_priority(tid: i32, p: Priority) -> Applied {
         };
         // SAFETY: sched_setscheduler with a valid sched_param for one thread id.
         if unsafe { libc::sched_setscheduler(tid, libc::SCHED_FIFO, &param) } == 0 {
-            return Applied {
-                realtime: true,
-                how: format!("SCHED_FIFO {prio}"),
-            };
+            return format!("SCHED_FIFO {prio}");
         }
         let fifo = std::io::Error::last_os_error();
         // SAFETY: setpriority on one thread id (Linux: PRIO_PROCESS with a tid).
         if unsafe { libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, FALLBACK_NICE) } == 0 {
-            return Applied::normal(format!("nice {FALLBACK_NICE} (SCHED_FIFO refused: {fifo})"));
+            return format!("nice {FALLBACK_NICE} (SCHED_FIFO refused: {fifo})");
         }
-        Applied::normal(format!(
+        format!(
             "normal scheduling (SCHED_FIFO refused: {fifo}; timing may suffer on a loaded machine)"
-        ))
+        )
     }
     #[cfg(not(target_os = "linux"))]
     {
         let _ = (tid, prio);
-        Applied::normal("normal scheduling".into())
+        "normal scheduling".into()
     }
 }
 
@@ -721,8 +696,8 @@ impl<'a, S: Sink> Engine<'a, S> {
     pub fn run(mut self) -> Result<PlayReport, PlayerError> {
         set_timer_slack();
         if self.opts.priority != Priority::Inherit {
-            let applied = apply_priority(thread_id(), self.opts.priority);
-            info!("player thread: {applied}");
+            let how = apply_priority(thread_id(), self.opts.priority);
+            info!("player thread: {how}");
         }
         let t0 = Instant::now();
         let mut started = match self.delay() {

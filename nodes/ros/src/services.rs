@@ -43,9 +43,9 @@ impl Responder {
         }
     }
 
-    /// As [`Responder::new`], waiting up to `wait` for the client's reader.
-    pub fn with_wait(participant: DomainParticipant, wait: Duration) -> Self {
-        Responder { participant, wait }
+    /// This responder, waiting up to `wait` for the client's reader instead.
+    pub fn wait_at_most(self, wait: Duration) -> Self {
+        Responder { wait, ..self }
     }
 
     /// The client's response reader named by the request id, when the id names a reader (a
@@ -128,17 +128,12 @@ mod tests {
     #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
     async fn waits_for_the_named_reader_only() -> anyhow::Result<()> {
         let domain = crate::testing::claim_domain();
-        let server = RosNode::with_domain(
-            NodeSpec::new("responder_test_server", "/"),
-            &RosArgs::default(),
-            domain,
-        )?;
+        let node = |name: &str| {
+            RosNode::with_domain(NodeSpec::new(name, "/"), &RosArgs::default(), domain)
+        };
+        let server = node("responder_test_server")?;
         let responder = server.responder();
-        let client = RosNode::with_domain(
-            NodeSpec::new("responder_test_client", "/"),
-            &RosArgs::default(),
-            domain,
-        )?;
+        let client = node("responder_test_client")?;
         let reader = client.raw_subscription(
             "/responder_test",
             "std_msgs/msg/String",
@@ -175,14 +170,10 @@ mod tests {
         // A reader that does not exist: waits the whole (here short) time, then gives up.
         let mut ghost = reader.guid();
         ghost.entity_id.entity_key[0] ^= 0x5a;
-        let short = Responder::with_wait(server_participant(&server), Duration::from_millis(300));
+        let short = server.responder().wait_at_most(Duration::from_millis(300));
         let t = Instant::now();
         assert!(!short.ready(&request_from(ghost)).await);
         assert!(t.elapsed() >= Duration::from_millis(300));
         Ok(())
-    }
-
-    fn server_participant(n: &RosNode) -> DomainParticipant {
-        n.responder().participant
     }
 }
